@@ -1,0 +1,10 @@
+# Source this (after ./setup.sh) to put NimbleNav's venv first on PATH for every ROS process
+# and overlay its catkin workspace:   source env.sh
+_nimblenav_root="$(cd "$(dirname "${BASH_SOURCE[0]:-$0}")" && pwd)"
+[ -f /opt/ros/noetic/setup.bash ] && . /opt/ros/noetic/setup.bash
+. "${NIMBLENAV_WS:-$_nimblenav_root/.ws}/devel/setup.bash"
+export PATH="${NIMBLENAV_VENV:-$_nimblenav_root/.venv}/bin:$PATH"
+# Node URIs on localhost: the machine's hostname may not resolve.
+export ROS_HOSTNAME="${ROS_HOSTNAME:-localhost}"
+export PYTHONDONTWRITEBYTECODE=1
+unset _nimblenav_root

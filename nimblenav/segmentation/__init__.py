@@ -1,0 +1,1 @@
+"""Overhead image -> binary free-space mask: the controlled OpenCV pipeline and the U-Net."""

@@ -1,0 +1,88 @@
+#!/usr/bin/env bash
+# One setup path for every NimbleNav command: system packages, a virtual environment with
+# pinned requirements, and a catkin workspace in .ws/ with this repository linked into src/.
+# Idempotent: a second run only checks stamps and re-runs catkin_make (seconds).
+# Usage: ./setup.sh            (then: source env.sh)
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+VENV="${NIMBLENAV_VENV:-$ROOT/.venv}"
+WS="${NIMBLENAV_WS:-$ROOT/.ws}"
+log() { printf '[nimblenav setup] %s\n' "$*"; }
+die() { printf '[nimblenav setup] ERROR: %s\n' "$*" >&2; exit 1; }
+
+# --- platform -------------------------------------------------------------------------
+. /etc/os-release
+if [ -f /opt/ros/noetic/setup.bash ]; then
+  PLATFORM=noetic-focal
+elif [ "${ID:-}" = debian ] && [ "${VERSION_ID:-}" = 12 ]; then
+  PLATFORM=debian12
+elif [ "${ID:-}" = ubuntu ] && [ "${VERSION_ID:-}" = 20.04 ]; then
+  die "Ubuntu 20.04 without /opt/ros/noetic: install ROS Noetic first (apt package ros-noetic-ros-base, see wiki.ros.org/noetic/Installation/Ubuntu), then re-run."
+else
+  die "unsupported platform ${PRETTY_NAME:-unknown}: NimbleNav supports Debian 12 (Debian's ROS 1) and Ubuntu 20.04 + ROS Noetic."
+fi
+log "platform: $PLATFORM"
+
+COMMON_APT="python3-venv python3-pip cmake g++ make xvfb xdotool"
+if [ "$PLATFORM" = debian12 ]; then
+  # Debian's own ROS 1 (ros_comm 1.15.15, ROS under /usr). No navigation stack exists here.
+  APT="$COMMON_APT catkin python3-catkin-pkg python3-empy python3-rospy python3-roslaunch
+       python3-rostest librostest-dev python3-rosmaster python3-rosunit python3-rosgraph
+       python3-rostopic python3-rosnode python3-rosparam python3-rosservice python3-actionlib
+       python3-tf2-ros python3-tf python3-tf2-geometry-msgs python3-nav-msgs libnav-msgs-dev
+       python3-move-base-msgs ros-move-base-msgs libmove-base-msgs-dev python3-map-msgs
+       ros-map-msgs python3-geometry-msgs python3-sensor-msgs python3-std-msgs python3-std-srvs
+       ros-robot-state-publisher rviz"
+else
+  # Noetic's navigation stack, used by nav:=ros; NimbleNav's stand-ins cover anything missing.
+  APT="$COMMON_APT ros-noetic-ros-base ros-noetic-rostest ros-noetic-actionlib ros-noetic-tf2-ros
+       ros-noetic-tf ros-noetic-nav-msgs ros-noetic-move-base-msgs ros-noetic-map-msgs
+       ros-noetic-std-srvs ros-noetic-robot-state-publisher ros-noetic-xacro ros-noetic-rviz"
+  OPTIONAL_APT="ros-noetic-move-base ros-noetic-map-server ros-noetic-fake-localization
+       ros-noetic-navfn ros-noetic-base-local-planner ros-noetic-dwa-local-planner
+       ros-noetic-stage-ros"
+fi
+
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+missing_pkgs() { for p in $*; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || printf '%s ' "$p"; done; }
+MISSING="$(missing_pkgs $APT)"
+if [ -n "$MISSING" ]; then
+  log "installing system packages: $MISSING"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends $MISSING \
+    || die "apt-get could not install: $MISSING"
+fi
+if [ -n "${OPTIONAL_APT:-}" ]; then
+  for p in $(missing_pkgs $OPTIONAL_APT); do
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "$p" >/dev/null 2>&1 \
+      && log "installed $p" || log "not available: $p (NimbleNav's stand-in will be used)"
+  done
+fi
+
+# --- virtual environment ---------------------------------------------------------------
+# ROS's Python modules are visible only to the system interpreter, hence --system-site-packages
+# from /usr/bin/python3, whatever `python3` is on PATH.
+REQ="$ROOT/requirements/$PLATFORM.txt"
+if [ ! -x "$VENV/bin/python" ]; then
+  log "creating virtual environment $VENV"
+  /usr/bin/python3 -m venv --system-site-packages "$VENV"
+fi
+STAMP="$VENV/.nimblenav-requirements.sha256"
+WANT="$(sha256sum "$REQ" | cut -d' ' -f1)"
+if [ "$(cat "$STAMP" 2>/dev/null)" != "$WANT" ]; then
+  log "installing pinned requirements from ${REQ#$ROOT/}"
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$REQ"
+  echo "$WANT" > "$STAMP"
+fi
+
+# --- catkin workspace --------------------------------------------------------------------
+mkdir -p "$WS/src"
+ln -sfn "$ROOT" "$WS/src/nimblenav"
+[ "$PLATFORM" = noetic-focal ] && set +u && . /opt/ros/noetic/setup.bash && set -u
+log "building catkin workspace $WS"
+export PATH="$VENV/bin:$PATH"
+( cd "$WS" && catkin_make -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=ON \
+    > "$WS/catkin_make.log" 2>&1 ) || { tail -n 40 "$WS/catkin_make.log" >&2; die "catkin_make failed (full log: $WS/catkin_make.log)"; }
+log "ready: source $ROOT/env.sh"
