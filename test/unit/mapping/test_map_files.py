@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,8 +109,8 @@ def test_written_files_are_byte_for_byte_map_saver(tmp_path):
     image_path, yaml_path = mf.write_map(str(tmp_path / "arena"), grid, 0.05, (-1.5, 2.25, 0.0))
     header = b"P5\n# CREATOR: map_saver.cpp 0.050 m/pix\n4 2\n255\n"
     # Top image row is grid row 1; 0..free -> 254, >= occ -> 0, else 205.
-    assert open(image_path, "rb").read() == header + bytes([0, 0, 205, 254, 254, 254, 205, 205])
-    assert open(yaml_path).read() == ("image: arena.pgm\nresolution: 0.050000\n"
+    assert Path(image_path).read_bytes() == header + bytes([0, 0, 205, 254, 254, 254, 205, 205])
+    assert Path(yaml_path).read_text() == ("image: arena.pgm\nresolution: 0.050000\n"
                                       "origin: [-1.500000, 2.250000, 0.000000]\nnegate: 0\n"
                                       "occupied_thresh: 0.65\nfree_thresh: 0.196\n\n")
 
@@ -133,7 +134,7 @@ def test_grid_from_mask_flips_and_marks_unknown():
 def test_failed_write_keeps_previous_map(tmp_path, monkeypatch):
     grid = np.zeros((3, 3), np.int8)
     _, yaml_path = mf.write_map(str(tmp_path / "m"), grid, 0.05)
-    before = open(yaml_path).read()
+    before = Path(yaml_path).read_text()
 
     def explode(*_args, **_kw):
         raise OSError("disk full")
@@ -141,7 +142,7 @@ def test_failed_write_keeps_previous_map(tmp_path, monkeypatch):
     monkeypatch.setattr(os, "replace", explode)
     with pytest.raises(OSError):
         mf.write_map(str(tmp_path / "m"), grid, 0.5)
-    assert open(yaml_path).read() == before
+    assert Path(yaml_path).read_text() == before
     assert sorted(os.listdir(tmp_path)) == ["m.pgm", "m.yaml"]  # no temp files left behind
 
 
@@ -158,6 +159,6 @@ def test_shipped_test_maps_are_the_generator_output(tmp_path):
     for yaml_path in grids.write_all(str(tmp_path)):
         name = os.path.basename(yaml_path)
         for suffix in (".yaml", ".pgm"):
-            fresh = open(yaml_path[: -len(".yaml")] + suffix, "rb").read()
-            shipped = open(os.path.join(maps_dir, name[: -len(".yaml")] + suffix), "rb").read()
+            fresh = Path(yaml_path[: -len(".yaml")] + suffix).read_bytes()
+            shipped = Path(maps_dir, name[: -len(".yaml")] + suffix).read_bytes()
             assert fresh == shipped, f"maps/test/{name}: regenerate with python -m nimblenav.scenes.grids maps/test"

@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# NimbleNav's whole test suite, set-up included: ./run-tests.sh
+# ruff + vermin (Python 3.8 compatibility), pytest unit tests, then every rostest suite through
+# catkin_make run_tests / catkin_test_results. Exits non-zero on any failure or on zero tests.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+"$ROOT/setup.sh"
+set +u; . "$ROOT/env.sh"; set -u
+cd "$ROOT"
+step() { printf '\n=== %s ===\n' "$*"; }
+
+step "ruff"
+ruff check .
+
+step "vermin (Python 3.8 compatibility)"
+vermin -q -t=3.8- --no-tips --violations --eval-annotations --exclude-regex '^\.(ws|venv)/' \
+  nimblenav scripts test bench
+
+step "pytest"
+rc=0
+python -m pytest test/unit -ra || rc=$?
+if [ "$rc" -ne 0 ]; then
+  [ "$rc" -eq 5 ] && echo "pytest collected no tests: that is a failure here"
+  exit 1
+fi
+
+step "rostest (catkin_make run_tests)"
+WS="${NIMBLENAV_WS:-$ROOT/.ws}"
+rm -rf "$WS/build/test_results"
+( cd "$WS" && catkin_make run_tests -j1 > "$WS/run_tests.log" 2>&1 ) || true
+grep -E '^\[ROSTEST\]|\]\[(passed|FAILURE|ERROR)\]|RESULT:|did not generate' "$WS/run_tests.log" || true
+summary="$(catkin_test_results "$WS/build/test_results" 2>&1)" && results_rc=0 || results_rc=$?
+echo "$summary" | tail -n 25
+total="$(echo "$summary" | sed -n 's/^Summary: \([0-9]*\) tests.*/\1/p')"
+if [ "$results_rc" -ne 0 ] || [ -z "$total" ] || [ "$total" -eq 0 ]; then
+  echo "rostest suites failed or ran no test (log: $WS/run_tests.log)"
+  exit 1
+fi
+printf '\nAll NimbleNav tests passed.\n'
