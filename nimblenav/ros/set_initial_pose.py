@@ -1,0 +1,164 @@
+"""``set_initial_pose``: what rviz's "2D Pose Estimate" tool does, from the shell.
+
+rviz 1.14's SetInitialPose tool publishes one ``geometry_msgs/PoseWithCovarianceStamped`` on its
+topic: frame = the Fixed Frame (``map`` here), stamp now, z 0, yaw only, covariance
+[0] = 0.5², [7] = 0.5², [35] = (π/12)². This command publishes exactly that on
+``<ns>/initialpose`` so that headless runs and tests localise robots the way the paper does
+(fake_localization then shifts ``map → <ns>/odom`` so its estimate jumps to the pose).
+
+Usage::
+
+    rosrun nimblenav set_initial_pose turtle_0 1.5 2.0 0.78 [--confirm]
+
+``--confirm`` waits until ``<ns>/amcl_pose`` reports the pose, and exits 1 if it does not.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from typing import List, Optional, Sequence, Tuple
+
+import rospy
+from geometry_msgs.msg import PoseWithCovarianceStamped
+
+#: rviz's SetInitialPose defaults: "X std deviation"/"Y std deviation" 0.5 m, "Theta" π/12.
+RVIZ_XY_STD = 0.5
+RVIZ_YAW_STD = math.pi / 12.0
+
+
+def yaw_to_quaternion(yaw: float) -> Tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation by ``yaw`` about z: the only rotation rviz's 2D tools make."""
+    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+
+
+def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
+    """Yaw (rad, in (-π, π]) of a quaternion, as tf's getYaw computes it."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def rviz_covariance(xy_std: float = RVIZ_XY_STD, yaw_std: float = RVIZ_YAW_STD) -> List[float]:
+    """The 6x6 row-major covariance rviz fills: variances on x, y and yaw, zeros elsewhere."""
+    cov = [0.0] * 36
+    cov[0] = xy_std * xy_std
+    cov[7] = xy_std * xy_std
+    cov[35] = yaw_std * yaw_std
+    return cov
+
+
+def initial_pose_msg(x: float, y: float, yaw: float, frame_id: str = "map",
+                     stamp: Optional[rospy.Time] = None, xy_std: float = RVIZ_XY_STD,
+                     yaw_std: float = RVIZ_YAW_STD) -> PoseWithCovarianceStamped:
+    """The message rviz's 2D Pose Estimate would publish for a click at (x, y) dragged to ``yaw``."""
+    for label, value in (("x", x), ("y", y), ("yaw", yaw), ("xy_std", xy_std), ("yaw_std", yaw_std)):
+        if not math.isfinite(value):
+            raise ValueError(f"set_initial_pose: {label} must be a finite number, got {value!r}")
+    if not frame_id or frame_id.startswith("/"):
+        # tf2 rejects frame ids with a leading slash ("Invalid argument"); so would fake_localization.
+        raise ValueError("set_initial_pose: frame_id must be a tf2 frame without a leading slash, "
+                         f"got {frame_id!r}")
+    msg = PoseWithCovarianceStamped()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = stamp if stamp is not None else rospy.Time(0)
+    msg.pose.pose.position.x = float(x)
+    msg.pose.pose.position.y = float(y)
+    q = yaw_to_quaternion(float(yaw))
+    o = msg.pose.pose.orientation
+    o.x, o.y, o.z, o.w = q
+    msg.pose.covariance = rviz_covariance(xy_std, yaw_std)
+    return msg
+
+
+def initialpose_topic(namespace: str) -> str:
+    """``<ns>/initialpose`` as an absolute name (``turtle_0`` -> ``/turtle_0/initialpose``)."""
+    ns = namespace.strip("/")
+    return f"/{ns}/initialpose" if ns else "/initialpose"
+
+
+def pose_matches(msg: PoseWithCovarianceStamped, x: float, y: float, yaw: float,
+                 xy_tol: float, yaw_tol: float) -> bool:
+    """True if ``msg``'s pose is within the tolerances of (x, y, yaw)."""
+    p = msg.pose.pose.position
+    o = msg.pose.pose.orientation
+    dyaw = math.atan2(math.sin(quaternion_to_yaw(o.x, o.y, o.z, o.w) - yaw),
+                      math.cos(quaternion_to_yaw(o.x, o.y, o.z, o.w) - yaw))
+    return math.hypot(p.x - x, p.y - y) <= xy_tol and abs(dyaw) <= yaw_tol
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    """Command-line interface (ROS remapping arguments already stripped)."""
+    parser = argparse.ArgumentParser(
+        prog="set_initial_pose",
+        description="Publish a 2D pose estimate on <ns>/initialpose exactly as rviz's tool does.")
+    parser.add_argument("namespace", help="robot namespace, e.g. turtle_0 ('' or / for the root)")
+    parser.add_argument("x", type=float, help="metres, in --frame")
+    parser.add_argument("y", type=float, help="metres, in --frame")
+    parser.add_argument("yaw", type=float, nargs="?", default=0.0, help="radians (default 0)")
+    parser.add_argument("--frame", default="map", help="rviz's Fixed Frame (default: map)")
+    parser.add_argument("--xy-std", type=float, default=RVIZ_XY_STD, help="default 0.5 m, as rviz")
+    parser.add_argument("--yaw-std", type=float, default=RVIZ_YAW_STD, help="default pi/12, as rviz")
+    parser.add_argument("--timeout", type=float, default=10.0,
+                        help="seconds to wait for a subscriber (and for --confirm); default 10")
+    parser.add_argument("--confirm", action="store_true",
+                        help="wait until <ns>/amcl_pose reports the pose; exit 1 if it does not")
+    parser.add_argument("--xy-tol", type=float, default=0.05, help="--confirm tolerance, m")
+    parser.add_argument("--yaw-tol", type=float, default=0.05, help="--confirm tolerance, rad")
+    return parser.parse_args(list(argv))
+
+
+def _wait(condition, timeout: float) -> bool:
+    """Poll ``condition`` on the wall clock (sim time may not run yet) until it holds or times out."""
+    deadline = time.monotonic() + timeout
+    while not rospy.is_shutdown() and time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return bool(condition())
+
+
+def main(argv: Optional[Sequence[str]] = None) -> None:
+    """Entry point of ``scripts/set_initial_pose``; exits 0 on success, 1 on a timeout or bad input."""
+    raw = list(sys.argv if argv is None else argv)
+    args = parse_args(rospy.myargv(raw)[1:])
+    topic = initialpose_topic(args.namespace)
+    rospy.init_node("set_initial_pose", anonymous=True, disable_signals=True)
+
+    confirmed: List[PoseWithCovarianceStamped] = []
+    if args.confirm:
+        amcl_topic = topic.rsplit("/", 1)[0] + "/amcl_pose"
+
+        def on_estimate(msg: PoseWithCovarianceStamped) -> None:
+            if pose_matches(msg, args.x, args.y, args.yaw, args.xy_tol, args.yaw_tol):
+                confirmed.append(msg)
+
+        rospy.Subscriber(amcl_topic, PoseWithCovarianceStamped, on_estimate, queue_size=10)
+
+    pub = rospy.Publisher(topic, PoseWithCovarianceStamped, queue_size=1, latch=False)
+    # rviz publishes into a live graph; a one-shot command must first find its subscriber, or the
+    # message is dropped before the connection is made.
+    if not _wait(lambda: pub.get_num_connections() > 0, args.timeout):
+        rospy.logerr("set_initial_pose: nothing subscribes to %s after %.1f s (is fake_localization "
+                     "running in that namespace?)", topic, args.timeout)
+        sys.exit(1)
+    # Under /use_sim_time, "now" is 0 until /clock ticks; rviz stamps with a running clock.
+    _wait(lambda: not rospy.get_rostime().is_zero(), args.timeout)
+    try:
+        msg = initial_pose_msg(args.x, args.y, args.yaw, args.frame, rospy.Time.now(),
+                               args.xy_std, args.yaw_std)
+    except ValueError as exc:
+        rospy.logerr("%s", exc)
+        sys.exit(1)
+    confirmed.clear()  # only estimates that follow this pose count
+    pub.publish(msg)
+    rospy.loginfo("set_initial_pose: %s <- (%.3f, %.3f, %.3f) in %s", topic, args.x, args.y,
+                  args.yaw, args.frame)
+    if args.confirm:
+        if not _wait(lambda: bool(confirmed), args.timeout):
+            rospy.logerr("set_initial_pose: %s/amcl_pose did not reach the pose within %.1f s",
+                         topic.rsplit("/", 1)[0], args.timeout)
+            sys.exit(1)
+        rospy.loginfo("set_initial_pose: estimate confirmed on amcl_pose")
+    else:
+        time.sleep(0.3)  # let the queued message leave before the node shuts down
+    rospy.signal_shutdown("done")
