@@ -73,7 +73,9 @@ STAMP="$VENV/.nimblenav-requirements.sha256"
 WANT="$(sha256sum "$REQ" | cut -d' ' -f1)"
 if [ "$(cat "$STAMP" 2>/dev/null)" != "$WANT" ]; then
   log "installing pinned requirements from ${REQ#$ROOT/}"
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$REQ"
+  # (the grep drops pip's notes about this machine's unused local package folders)
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$REQ" \
+    2> >(grep -v "is ignored: it is neither a file nor a directory" >&2)
   echo "$WANT" > "$STAMP"
 fi
 
