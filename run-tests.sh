@@ -18,7 +18,8 @@ vermin -q -t=3.8- --no-tips --violations --eval-annotations --exclude-regex '^\.
 
 step "pytest"
 rc=0
-python -m pytest test/unit -ra || rc=$?
+mkdir -p "$ROOT/.ws"
+python -m pytest test/unit -ra 2>&1 | tee "$ROOT/.ws/pytest.log" || rc=$?
 if [ "$rc" -ne 0 ]; then
   [ "$rc" -eq 5 ] && echo "pytest collected no tests: that is a failure here"
   exit 1
@@ -36,4 +37,6 @@ if [ "$results_rc" -ne 0 ] || [ -z "$total" ] || [ "$total" -eq 0 ]; then
   echo "rostest suites failed or ran no test (log: $WS/run_tests.log)"
   exit 1
 fi
-printf '\nAll NimbleNav tests passed.\n'
+unit="$(sed -n 's/^=* \([0-9]*\) passed.*/\1/p' "$ROOT/.ws/pytest.log" | tail -n 1)"
+printf '\nAll NimbleNav tests passed: %s unit tests (pytest), %s rostest results.\n' "${unit:-0}" "$total"
+echo "tests: $(( ${unit:-0} + total )) passed, 0 failed"
