@@ -50,6 +50,8 @@ TURTLEBOT3_BURGER_SIZE_M = 0.178
 DEFAULT_RESOLUTION_M = 0.05
 #: The paper's map image size (cells, height × width).
 DEFAULT_CANVAS_CELLS = (384, 384)
+#: Share of a cell that must be free for the cell to be free (see :func:`scale_mask`).
+DEFAULT_FREE_FRACTION = 0.9
 
 FREE = 0
 OCCUPIED = 100
@@ -493,7 +495,7 @@ def scale_mask(
     fit: str = "error",
     yaw: float = 0.0,
     origin: OriginSpec = "centre",
-    free_fraction: float = 0.5,
+    free_fraction: float = DEFAULT_FREE_FRACTION,
     known_fraction: float = 0.5,
 ) -> ScaledMap:
     """Turn an image mask into a map_server-ready occupancy grid at ``resolution`` m/cell.
@@ -515,7 +517,9 @@ def scale_mask(
         yaw: rotation applied to the image, rad counter-clockwise (see :func:`rotation_for_yaw`).
         origin: ``"centre"``, ``"lower-left"`` or ``(x, y)``; see the module docstring.
         free_fraction: share of a cell's known area that must be free for the cell to be free.
-            0.5 is a majority vote; raise it to keep thin obstacles at the cost of narrow gaps.
+            The default, 0.9, keeps walls thinner than a cell (a 2 cm maze wall covers only
+            20-40 % of a 5 cm cell and a majority vote, 0.5, erases it) while tolerating
+            isolated mislabelled pixels; lower it to open narrow gaps at the cost of thin walls.
         known_fraction: share of a cell that must be known for the cell to be known.
 
     Returns:

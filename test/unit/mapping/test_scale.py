@@ -87,20 +87,35 @@ def test_roi_outside_image_is_refused() -> None:
         RoiScale(PixelRect(90, 0, 20, 10)).resolve(np.zeros((50, 100, 3), np.uint8))
 
 
-def test_area_resampling_keeps_the_majority_and_thresholds_are_tunable() -> None:
+def test_area_resampling_fractions_against_thresholds() -> None:
     # 0.01 m/px -> 0.05 m/cell: each cell is a 5 x 5 pixel block.
     free = np.ones((20, 20), bool)
     free[0:5, 0:5] = False          # a whole cell occupied
-    free[5:8, 5:10] = False         # 15 of 25 pixels occupied -> occupied by majority
-    free[10:12, 10:15] = False      # 10 of 25 occupied -> free by majority
-    tile = scale_mask(free, 0.01, canvas_cells=(4, 4)).image()
+    free[5:8, 5:10] = False         # 15 of 25 pixels occupied
+    free[10:12, 10:15] = False      # 10 of 25 occupied
+    free[15, 15] = False            # 1 of 25 occupied: a stray pixel
+    majority = scale_mask(free, 0.01, canvas_cells=(4, 4), free_fraction=0.5).image()
     expected = np.full((4, 4), FREE)
     expected[0, 0] = OCCUPIED
     expected[1, 1] = OCCUPIED
-    np.testing.assert_array_equal(tile, expected)
-    # free_fraction = 1: a cell is free only when all of it is free (keeps thin walls).
+    np.testing.assert_array_equal(majority, expected)
+    # The default (0.9) also keeps the 40 % cell; the stray pixel (4 %) stays free.
+    default = scale_mask(free, 0.01, canvas_cells=(4, 4)).image()
+    expected[2, 2] = OCCUPIED
+    np.testing.assert_array_equal(default, expected)
     strict = scale_mask(free, 0.01, canvas_cells=(4, 4), free_fraction=1.0).image()
-    assert strict[2, 2] == OCCUPIED
+    assert strict[3, 3] == OCCUPIED
+
+
+def test_default_keeps_a_wall_thinner_than_a_cell_wherever_it_falls() -> None:
+    # A 2 cm wall at 5 mm/px (4 px) in 5 cm cells (10 px), at every sub-cell offset.
+    for offset in range(10):
+        free = np.ones((40, 40), bool)
+        free[:, 10 + offset:14 + offset] = False
+        tile = scale_mask(free, 0.005, canvas_cells=(4, 4)).image()
+        assert (tile == OCCUPIED).all(axis=0).any(), offset
+        majority = scale_mask(free, 0.005, canvas_cells=(4, 4), free_fraction=0.5).image()
+        assert not (majority == OCCUPIED).any(), offset
 
 
 def test_thin_wall_survives_upsampling_from_coarse_pixels() -> None:

@@ -1,0 +1,343 @@
+"""The map generator: an overhead picture becomes map_server files at TurtleBot scale.
+
+Pipeline (ROS-free; the CLI :mod:`nimblenav.mapping.cli` and the node
+:mod:`nimblenav.ros.map_generator` are thin wrappers around :func:`generate_map`):
+
+1. **segment** the BGR image into a free-space mask (True = free for a ground robot) with
+   ``method``: ``"controlled"`` (the paper's hand-crafted OpenCV pipeline,
+   :func:`nimblenav.segmentation.controlled.free_space`), ``"unet"`` (the U-Net,
+   :func:`nimblenav.segmentation.unet.infer.free_space`, needs a checkpoint) or ``"mask"`` (the
+   picture already is the binary map: white = free, as the paper draws it). A callable can be
+   injected instead (tests, other segmenters).
+2. **scale**: resolve metres per pixel (:mod:`nimblenav.mapping.scale`: the robot's ROI, found
+   automatically or given, GSD or explicit), then resample to 0.05 m/cell, rotate by the yaw
+   and centre in the 384×384 canvas of unknown. When the scale came from the robot's
+   rectangle, that rectangle is marked free first (``clear_robot``): the robot stands on
+   floor, and a map where its own cell is an obstacle would leave it stuck from the start.
+3. **write** ``<out>.pgm`` and ``<out>.yaml`` with :func:`nimblenav.mapping.map_files.write_map`
+   (map_saver's bytes, atomically), and debug PNGs on request.
+
+It also holds the image decoders the node needs for ``sensor_msgs/Image`` and
+``CompressedImage`` payloads (:func:`image_from_raw`, :func:`image_from_compressed`), kept here
+so that they are testable without ROS.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
+
+import cv2
+import numpy as np
+
+from nimblenav.io_utils import atomic_write_bytes
+from nimblenav.mapping import map_files
+from nimblenav.mapping.scale import (
+    DEFAULT_CANVAS_CELLS,
+    DEFAULT_FREE_FRACTION,
+    DEFAULT_RESOLUTION_M,
+    FIT_MODES,
+    TURTLEBOT3_BURGER_SIZE_M,
+    OriginSpec,
+    ScaledMap,
+    ScaleEstimate,
+    ScaleSource,
+    as_free_mask,
+    parse_scale,
+    resolve_origin,
+    scale_mask,
+)
+
+LOG = logging.getLogger(__name__)
+
+METHODS = ("controlled", "unet", "mask")
+
+#: A segmenter: BGR uint8 (H, W, 3) image -> (H, W) bool, True = free.
+Segmenter = Callable[[np.ndarray], np.ndarray]
+
+#: ``sensor_msgs/Image`` encodings :func:`image_from_raw` accepts, with their channel counts.
+RAW_ENCODINGS = {"bgr8": 3, "rgb8": 3, "bgra8": 4, "rgba8": 4, "mono8": 1}
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """Everything :func:`generate_map` needs besides the image (see the module docstring).
+
+    Attributes:
+        method: ``"controlled"``, ``"unet"`` or ``"mask"``.
+        checkpoint: U-Net weights file (``method="unet"`` only).
+        scale: a :mod:`~nimblenav.mapping.scale` source or its string form
+            (``roi:X,Y,W,H``, ``auto``, ``gsd:ALT,FPX``, ``gsd:ALT,FOCAL_MM,SENSOR_MM``, ``mpp:V``).
+        robot_size_m: the robot's longest side for ROI scales (TurtleBot3 Burger: 0.178 m).
+        resolution: map resolution, m/cell.
+        canvas_cells: (height, width) of the map in cells.
+        fit: ``"error"``, ``"crop"`` or ``"grow"`` when the scaled image exceeds the canvas.
+        yaw: rotation applied to the image (rad, counter-clockwise; see ``scale.rotation_for_yaw``).
+        origin: ``"centre"`` (map (0, 0) at the canvas centre), ``"lower-left"`` or ``(x, y)``.
+        free_fraction: share of a cell that must be free for the cell to be free (0.9: thin
+            walls survive the resampling; see ``scale.scale_mask``).
+        clear_robot: mark the robot's rectangle free when the scale came from it.
+        fast: ask the controlled pipeline for its fast path.
+        image_format: ``"pgm"`` (map_saver's) or ``"png"``.
+    """
+
+    method: str = "controlled"
+    checkpoint: Optional[str] = None
+    scale: Union[str, ScaleSource] = "auto"
+    robot_size_m: float = TURTLEBOT3_BURGER_SIZE_M
+    resolution: float = DEFAULT_RESOLUTION_M
+    canvas_cells: Tuple[int, int] = DEFAULT_CANVAS_CELLS
+    fit: str = "error"
+    yaw: float = 0.0
+    origin: OriginSpec = "centre"
+    free_fraction: float = DEFAULT_FREE_FRACTION
+    clear_robot: bool = True
+    fast: bool = False
+    image_format: str = "pgm"
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if self.method == "unet" and not self.checkpoint:
+            raise ValueError("method 'unet' needs a checkpoint (the trained weights file)")
+        if self.fit not in FIT_MODES:
+            raise ValueError(f"fit must be one of {', '.join(FIT_MODES)}, got {self.fit!r}")
+        if self.image_format not in ("pgm", "png"):
+            raise ValueError(f"image_format must be 'pgm' or 'png', got {self.image_format!r}")
+        if isinstance(self.scale, str):
+            # Parsed once here so that a bad spec fails before any image is processed.
+            object.__setattr__(self, "scale", parse_scale(self.scale, self.robot_size_m))
+        resolve_origin(self.origin, (1, 1), 1.0)  # validates the form
+
+    def scale_source(self) -> ScaleSource:
+        """The parsed scale source."""
+        assert not isinstance(self.scale, str)  # parsed in __post_init__
+        return self.scale
+
+
+@dataclass
+class GeneratedMap:
+    """The result of one run: the grid, how it was scaled, and the files written."""
+
+    scaled: ScaledMap
+    mask: np.ndarray
+    scale: ScaleEstimate
+    image_path: Optional[str] = None
+    yaml_path: Optional[str] = None
+    debug_paths: List[str] = field(default_factory=list)
+    timings_ms: Dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> str:
+        """One human-readable line: size, resolution, origin, scale and where it went."""
+        w, h = self.scaled.size_cells
+        grid = self.scaled.grid
+        counts = f"free {int((grid == 0).sum())} occupied {int((grid == 100).sum())} unknown {int((grid < 0).sum())}"
+        where = f" -> {self.yaml_path}" if self.yaml_path else ""
+        return (f"map {w}x{h} cells @ {self.scaled.resolution:.3f} m/cell, origin "
+                f"({self.scaled.origin[0]:.3f}, {self.scaled.origin[1]:.3f}), {counts}; scale "
+                f"{self.scale.m_per_px * 1000:.3f} mm/px from {self.scale.source}{where}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Inputs
+# ---------------------------------------------------------------------------------------------
+
+
+def load_image(path: str) -> np.ndarray:
+    """Read an image file as BGR uint8 (H, W, 3); grey and alpha images are converted."""
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"image file '{path}' does not exist")
+    image = cv2.imread(path, cv2.IMREAD_COLOR)
+    if image is None:
+        raise ValueError(f"image file '{path}' could not be decoded (not an image OpenCV reads)")
+    return image
+
+
+def check_bgr(image: np.ndarray) -> np.ndarray:
+    """Validate a BGR uint8 (H, W, 3) image; a grey (H, W) image is expanded to BGR."""
+    image = np.asarray(image)
+    if image.dtype != np.uint8:
+        raise ValueError(f"image must be uint8, got {image.dtype}")
+    if image.ndim == 2:
+        image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    if image.ndim != 3 or image.shape[2] != 3 or image.shape[0] == 0 or image.shape[1] == 0:
+        raise ValueError(f"image must be BGR (H, W, 3), got shape {image.shape}")
+    return image
+
+
+def image_from_raw(encoding: str, height: int, width: int, step: int, data: bytes,
+                   is_bigendian: bool = False) -> np.ndarray:
+    """Decode a ``sensor_msgs/Image`` payload to BGR uint8 (H, W, 3), without cv_bridge.
+
+    Accepted encodings: bgr8, rgb8, bgra8, rgba8 and mono8 (8-bit, so endianness is moot).
+    Rows may be padded (``step`` > ``width`` × channels).
+
+    Raises:
+        ValueError: an unsupported encoding, or a size, step or data length that do not agree.
+    """
+    del is_bigendian  # 8-bit encodings only: byte order does not apply
+    channels = RAW_ENCODINGS.get(encoding)
+    if channels is None:
+        raise ValueError(f"unsupported image encoding '{encoding}'; publish one of "
+                         f"{', '.join(sorted(RAW_ENCODINGS))}")
+    if height <= 0 or width <= 0:
+        raise ValueError(f"image is empty ({width}x{height})")
+    if step < width * channels:
+        raise ValueError(f"image step {step} is less than width x channels = {width * channels} for {encoding}")
+    buffer = np.frombuffer(bytes(data), np.uint8)
+    if buffer.size < step * height:
+        raise ValueError(f"image data has {buffer.size} bytes, expected step x height = {step * height}")
+    pixels = buffer[:step * height].reshape(height, step)[:, :width * channels].reshape(height, width, channels)
+    conversions = {"rgb8": cv2.COLOR_RGB2BGR, "bgra8": cv2.COLOR_BGRA2BGR, "rgba8": cv2.COLOR_RGBA2BGR,
+                   "mono8": cv2.COLOR_GRAY2BGR}
+    if encoding in conversions:
+        return cv2.cvtColor(pixels, conversions[encoding])
+    return np.ascontiguousarray(pixels)
+
+
+def image_from_compressed(data: bytes) -> np.ndarray:
+    """Decode a ``sensor_msgs/CompressedImage`` payload (JPEG, PNG, ...) to BGR uint8."""
+    buffer = np.frombuffer(bytes(data), np.uint8)
+    image = cv2.imdecode(buffer, cv2.IMREAD_COLOR) if buffer.size else None
+    if image is None:
+        raise ValueError(f"compressed image ({buffer.size} bytes) could not be decoded")
+    return image
+
+
+# ---------------------------------------------------------------------------------------------
+# Segmentation
+# ---------------------------------------------------------------------------------------------
+
+
+def mask_from_binary_image(image: np.ndarray) -> np.ndarray:
+    """Method ``"mask"``: the picture is already the binary map, white (> 127 grey) = free."""
+    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+    return grey > 127
+
+
+def make_segmenter(method: str, checkpoint: Optional[str] = None, fast: bool = False) -> Segmenter:
+    """The segmenter for ``method``; imports lazily so torch loads only for the U-Net."""
+    if method == "mask":
+        return mask_from_binary_image
+    if method == "controlled":
+        from nimblenav.segmentation import controlled
+
+        return lambda image: controlled.free_space(image, fast=fast)
+    if method == "unet":
+        if not checkpoint:
+            raise ValueError("method 'unet' needs a checkpoint (the trained weights file)")
+        if not os.path.isfile(checkpoint):
+            raise FileNotFoundError(f"U-Net checkpoint '{checkpoint}' does not exist")
+        from nimblenav.segmentation.unet import infer
+
+        return lambda image: infer.free_space(image, checkpoint)
+    raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+
+
+def segment(image: np.ndarray, segmenter: Segmenter) -> np.ndarray:
+    """Run ``segmenter`` and check that it returned a bool mask of the image's size."""
+    mask = as_free_mask(segmenter(image), "segmentation output")
+    if mask.shape != image.shape[:2]:
+        raise ValueError(f"segmentation returned a {mask.shape} mask for a {image.shape[:2]} image")
+    return mask
+
+
+# ---------------------------------------------------------------------------------------------
+# The pipeline
+# ---------------------------------------------------------------------------------------------
+
+
+def generate_map(
+    image: np.ndarray,
+    config: Optional[GeneratorConfig] = None,
+    out_stem: Optional[str] = None,
+    *,
+    segmenter: Optional[Segmenter] = None,
+    debug_dir: Optional[str] = None,
+) -> GeneratedMap:
+    """Overhead BGR image -> :class:`GeneratedMap`, and map files when ``out_stem`` is given.
+
+    Args:
+        image: (H, W, 3) BGR uint8 (grey (H, W) is accepted).
+        config: the :class:`GeneratorConfig` (defaults: controlled, auto scale, 0.05 m, 384²).
+        out_stem: path without extension; ``<out_stem>.pgm`` and ``<out_stem>.yaml`` are written.
+        segmenter: overrides ``config.method`` (a callable image -> bool mask).
+        debug_dir: when given, ``<name>_mask.png``, ``<name>_overlay.png`` and ``<name>_map.png``
+            are written there (``<name>`` is the stem's base name, or ``map``).
+
+    Raises:
+        ValueError: bad image, a scale that cannot be resolved (e.g. no robot found),
+            a map that does not fit (``scale.MapDoesNotFitError``), or bad config.
+    """
+    config = config or GeneratorConfig()
+    image = check_bgr(image)
+    timings: Dict[str, float] = {}
+    start = time.perf_counter()
+    seg = segmenter or make_segmenter(config.method, config.checkpoint, config.fast)
+    mask = segment(image, seg)
+    timings["segment"] = _lap(start)
+    LOG.info("segmented %dx%d image (%s): %.1f%% free in %.0f ms", image.shape[1], image.shape[0],
+             "injected" if segmenter else config.method, 100.0 * mask.mean(), timings["segment"])
+
+    start = time.perf_counter()
+    estimate = config.scale_source().resolve(image)
+    if estimate.roi is not None and config.clear_robot:
+        roi = estimate.roi
+        mask = mask.copy()
+        mask[roi.y:roi.y + roi.height, roi.x:roi.x + roi.width] = True
+    scaled = scale_mask(mask, estimate.m_per_px, resolution=config.resolution,
+                        canvas_cells=config.canvas_cells, fit=config.fit, yaw=config.yaw,
+                        origin=config.origin, free_fraction=config.free_fraction)
+    timings["scale"] = _lap(start)
+    LOG.info("scale %.3f mm/px (%s) -> %dx%d cells%s", estimate.m_per_px * 1000, estimate.source,
+             scaled.size_cells[0], scaled.size_cells[1], " (cropped)" if scaled.cropped else "")
+
+    result = GeneratedMap(scaled=scaled, mask=mask, scale=estimate, timings_ms=timings)
+    if out_stem is not None:
+        start = time.perf_counter()
+        result.image_path, result.yaml_path = map_files.write_map(
+            out_stem, scaled.grid, scaled.resolution, scaled.origin, image_format=config.image_format)
+        timings["write"] = _lap(start)
+        LOG.info("wrote %s and %s", result.image_path, result.yaml_path)
+    if debug_dir is not None:
+        name = os.path.basename(out_stem) if out_stem else "map"
+        result.debug_paths = write_debug_images(debug_dir, name, image, result)
+        LOG.info("debug images: %s", ", ".join(result.debug_paths))
+    timings["total"] = sum(timings.values())
+    return result
+
+
+def render_overlay(image: np.ndarray, mask: np.ndarray, roi_xywh: Optional[Sequence[int]] = None) -> np.ndarray:
+    """The image with free space tinted green and the robot's rectangle drawn in red."""
+    overlay = image.copy()
+    tint = np.array([0, 255, 0], np.float32)
+    overlay[mask] = (0.55 * overlay[mask] + 0.45 * tint).astype(np.uint8)
+    if roi_xywh is not None:
+        x, y, w, h = (int(v) for v in roi_xywh)
+        cv2.rectangle(overlay, (x, y), (x + w - 1, y + h - 1), (0, 0, 255), 2)
+    return overlay
+
+
+def write_debug_images(debug_dir: str, name: str, image: np.ndarray, result: GeneratedMap) -> List[str]:
+    """Write the mask (white = free), the overlay and the map image as PNGs; return their paths."""
+    roi = result.scale.roi
+    images = {
+        "mask": np.where(result.mask, 255, 0).astype(np.uint8),
+        "overlay": render_overlay(image, result.mask, None if roi is None else (roi.x, roi.y, roi.width, roi.height)),
+        "map": map_files.grid_to_pgm_pixels(result.scaled.grid),
+    }
+    paths = []
+    for suffix, pixels in images.items():
+        ok, encoded = cv2.imencode(".png", pixels)
+        if not ok:
+            raise ValueError(f"could not encode the {suffix} debug image")
+        path = os.path.join(debug_dir, f"{name}_{suffix}.png")
+        atomic_write_bytes(path, encoded.tobytes())
+        paths.append(path)
+    return paths
+
+
+def _lap(start: float) -> float:
+    return (time.perf_counter() - start) * 1000.0
