@@ -1,0 +1,298 @@
+"""Seeded controlled scenes like the seed paper's: a maze arena seen from above in a cluttered room.
+
+What a generated frame contains (all drawn from one seed, all sizes physical, in metres):
+
+- a textured room floor (wooden planks) with clutter around the arena: boxes, furniture
+  tops, cables, small objects in varied colours;
+- a bright arena board (a rotated square, ``arena_size_m`` across) fenced by a dark outer wall,
+  with a maze of thin dark walls (a random perfect maze over ``maze_cells`` x ``maze_cells``
+  cells, with a few walls knocked out to make loops) and a few solid obstacle blocks;
+- optionally a TurtleBot-sized marker: an axis-aligned dark rectangle 0.178 m x 0.138 m
+  (TurtleBot3 Burger), so that the paper's scale rule (the marker box's longest side is
+  0.178 m) holds exactly;
+- a hard shadow (a band with a 1-2 px penumbra, intensity x ``shadow_strength``) across
+  the arena, a smooth lighting gradient, a slight optical blur and Gaussian sensor noise.
+
+Ground truth is rasterised from the very masks the image is painted from, so it is exact:
+``free`` is True on arena floor where a robot may drive (inside the outer wall, not on a
+wall, an obstacle or the marker). The marker is *not* free: it is an object the camera sees
+(the robot itself); a map maker that wants the robot's own cell free clears ``marker_box``.
+
+Scale: the arena is drawn ``arena_fraction`` of the image's shorter side across, so
+``metres_per_pixel = arena_size_m / that``; at the defaults (3 m arena, 1280x768 frame)
+that is about 5 mm/px, the marker is about 36 px long, and the whole frame is about
+6.5 m x 3.9 m: 130 x 78 cells at 0.05 m/cell, well inside a 384 x 384 map canvas.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import List, Optional, Tuple
+
+import cv2
+import numpy as np
+
+#: TurtleBot3 Burger footprint seen from above (m): longest side, shorter side.
+TURTLEBOT_LENGTH_M = 0.178
+TURTLEBOT_WIDTH_M = 0.138
+
+
+@dataclasses.dataclass
+class ArenaScene:
+    """One generated overhead frame with its exact ground truth.
+
+    Attributes:
+        image: (H, W, 3) uint8 BGR picture.
+        free: (H, W) bool, True where a ground robot may drive (arena floor only).
+        arena_mask: (H, W) bool, the arena region: board plus its outer wall.
+        wall_mask: (H, W) bool, maze walls, outer wall and obstacle blocks.
+        shadow_mask: (H, W) bool, pixels inside the hard shadow.
+        marker_box: (x, y, w, h) pixels of the TurtleBot-sized marker, or None.
+        marker_mask: (H, W) bool, the marker's pixels (all False without a marker).
+        metres_per_pixel: ground size of one pixel (m/px).
+        arena_size_m: the arena's side length (m).
+        arena_corners: (4, 2) float pixel coordinates of the arena's outer corners.
+        seed: the seed the scene was drawn from.
+    """
+
+    image: np.ndarray
+    free: np.ndarray
+    arena_mask: np.ndarray
+    wall_mask: np.ndarray
+    shadow_mask: np.ndarray
+    marker_box: Optional[Tuple[int, int, int, int]]
+    marker_mask: np.ndarray
+    metres_per_pixel: float
+    arena_size_m: float
+    arena_corners: np.ndarray
+    seed: int
+
+    @property
+    def marker_length_m(self) -> float:
+        """Real-world length of the marker's longest side (the TurtleBot's, 0.178 m)."""
+        return TURTLEBOT_LENGTH_M
+
+
+def _maze_walls(cells: int, rng: np.random.Generator, loops: float) -> List[Tuple[int, int, int, int]]:
+    """Interior walls of a random perfect maze (depth-first), with a fraction ``loops`` removed.
+
+    Returns wall segments as grid-corner coordinates (x0, y0, x1, y1), corners 0..cells.
+    """
+    visited = np.zeros((cells, cells), bool)
+    # Walls between horizontally adjacent cells (vertical segments) and vertically adjacent ones.
+    vert = np.ones((cells, cells - 1), bool)
+    horiz = np.ones((cells - 1, cells), bool)
+    stack = [(int(rng.integers(cells)), int(rng.integers(cells)))]
+    visited[stack[0]] = True
+    while stack:
+        r, c = stack[-1]
+        options = [(r + dr, c + dc) for dr, dc in ((0, 1), (0, -1), (1, 0), (-1, 0))
+                   if 0 <= r + dr < cells and 0 <= c + dc < cells and not visited[r + dr, c + dc]]
+        if not options:
+            stack.pop()
+            continue
+        nr, nc = options[int(rng.integers(len(options)))]
+        if nr == r:
+            vert[r, min(c, nc)] = False
+        else:
+            horiz[min(r, nr), c] = False
+        visited[nr, nc] = True
+        stack.append((nr, nc))
+    # Knock out some remaining walls: loops make a friendlier arena and more free space.
+    for wall in (vert, horiz):
+        knock = rng.random(wall.shape) < loops
+        wall &= ~knock
+    segments = [(c + 1, r, c + 1, r + 1) for r, c in zip(*np.nonzero(vert))]
+    segments += [(c, r + 1, c + 1, r + 1) for r, c in zip(*np.nonzero(horiz))]
+    return segments
+
+
+def _fill(shape: Tuple[int, int], polygon: np.ndarray) -> np.ndarray:
+    """Boolean mask of a filled polygon given in float pixel coordinates."""
+    mask = np.zeros(shape, np.uint8)
+    cv2.fillPoly(mask, [np.round(polygon * 16).astype(np.int32)], 1, cv2.LINE_8, shift=4)
+    return mask.astype(bool)
+
+
+def _wood_floor(height: int, width: int, mpp: float, rng: np.random.Generator) -> np.ndarray:
+    """Room floor: wooden planks (about 0.15 m wide) with grain, seams and per-plank tint."""
+    base = np.array([60, 100, 140], np.float32) * rng.uniform(0.8, 1.1)  # BGR brown
+    plank_px = max(4, int(round(0.15 / mpp)))
+    ys = np.arange(height)
+    plank_id = ys // plank_px
+    tint = rng.uniform(0.8, 1.15, size=plank_id.max() + 1).astype(np.float32)
+    floor = np.empty((height, width, 3), np.float32)
+    floor[:] = base
+    floor *= tint[plank_id][:, None, None]
+    grain = cv2.GaussianBlur(rng.normal(0, 1, (height, width)).astype(np.float32), (0, 0), 1.0, sigmaY=6.0)
+    floor *= (1 + 0.08 * grain)[..., None]
+    floor[(ys % plank_px) < 2] *= 0.55  # seams between planks
+    return floor
+
+
+def _clutter(floor: np.ndarray, keep_out: np.ndarray, mpp: float, count: int,
+             rng: np.random.Generator) -> None:
+    """Paint room clutter (boxes, furniture, cables, small items) outside ``keep_out``, in place."""
+    height, width = keep_out.shape
+    for _ in range(count):
+        colour = rng.uniform(20, 240, size=3).astype(np.float32)
+        layer = np.zeros((height, width), np.uint8)
+        kind = rng.choice(["box", "disc", "cable", "box"])
+        cx, cy = rng.uniform(0, width), rng.uniform(0, height)
+        if kind == "box":
+            size = rng.uniform(0.15, 0.7, size=2) / mpp
+            rect = ((cx, cy), (float(size[0]), float(size[1])), float(rng.uniform(0, 180)))
+            cv2.fillPoly(layer, [np.round(cv2.boxPoints(rect)).astype(np.int32)], 1)
+        elif kind == "disc":
+            cv2.circle(layer, (int(cx), int(cy)), int(rng.uniform(0.05, 0.3) / mpp), 1, -1)
+        else:
+            pts = np.cumsum(rng.normal(0, 0.25 / mpp, size=(6, 2)), axis=0) + (cx, cy)
+            cv2.polylines(layer, [pts.astype(np.int32)], False, 1, max(2, int(0.012 / mpp)))
+        layer = layer.astype(bool) & ~keep_out
+        floor[layer] = colour * rng.uniform(0.85, 1.0)
+
+
+def _shadow_polygon(corners: np.ndarray, width: int, height: int, rng: np.random.Generator) -> np.ndarray:
+    """A band that crosses the arena: two parallel lines at a random angle through its middle part."""
+    centre = corners.mean(axis=0)
+    side = float(np.linalg.norm(corners[1] - corners[0]))
+    angle = rng.uniform(0, np.pi)
+    direction = np.array([np.cos(angle), np.sin(angle)])
+    normal = np.array([-direction[1], direction[0]])
+    offset = rng.uniform(-0.2, 0.2) * side
+    half = rng.uniform(0.12, 0.22) * side
+    reach = 2.0 * (width + height)
+    a = centre + normal * (offset - half)
+    b = centre + normal * (offset + half)
+    return np.array([a - direction * reach, a + direction * reach, b + direction * reach, b - direction * reach])
+
+
+def make_arena_scene(width: int = 1280, height: int = 768, seed: int = 0, shadow: bool = True,
+                     marker: bool = True, *, arena_size_m: float = 3.0, arena_fraction: float = 0.8,
+                     maze_cells: int = 5, loops: float = 0.25, wall_thickness_m: float = 0.02,
+                     border_thickness_m: float = 0.03, obstacles: int = 2, clutter: int = 40,
+                     clutter_margin_m: float = 0.3, shadow_strength: float = 0.55,
+                     gradient: float = 0.25, noise_sigma: float = 4.0,
+                     blur_sigma_px: float = 0.7) -> ArenaScene:
+    """Draw one controlled overhead scene and its exact ground truth (see the module docstring).
+
+    Args:
+        width, height: frame size in pixels (each at least 64).
+        seed: seed of every random choice; the same arguments give the same scene.
+        shadow: cast the hard shadow band across the arena.
+        marker: place the TurtleBot-sized marker in a free maze cell.
+        arena_size_m: arena side (m). arena_fraction: its share of the shorter image side.
+        maze_cells: maze grid size per side (corridors ``arena_size_m / maze_cells`` wide).
+        loops: fraction of remaining maze walls knocked out after carving.
+        wall_thickness_m, border_thickness_m: maze wall and outer wall thickness (m).
+        obstacles: solid blocks placed in maze cells. clutter: room objects around the arena.
+        clutter_margin_m: clear floor kept between the arena and the clutter (a controlled scene).
+        shadow_strength: intensity factor inside the shadow (0 < s <= 1; 1 = no shadow).
+        gradient: peak-to-peak relative amplitude of the linear lighting gradient.
+        noise_sigma: Gaussian sensor noise (grey levels). blur_sigma_px: optical blur (px, 0 = none).
+
+    Returns:
+        The :class:`ArenaScene`.
+
+    Raises:
+        ValueError: on a frame too small or a parameter out of range.
+
+    Examples:
+        >>> scene = make_arena_scene(640, 384, seed=1)
+        >>> scene.image.shape, scene.free.dtype
+        ((384, 640, 3), dtype('bool'))
+    """
+    if width < 64 or height < 64:
+        raise ValueError(f"scene size must be at least 64x64 px, got {width}x{height}")
+    if not 0.2 <= arena_fraction <= 1.0:
+        raise ValueError(f"arena_fraction must be in [0.2, 1], got {arena_fraction}")
+    if not 0.0 < shadow_strength <= 1.0:
+        raise ValueError(f"shadow_strength must be in (0, 1], got {shadow_strength}")
+    if maze_cells < 1:
+        raise ValueError(f"maze_cells must be >= 1, got {maze_cells}")
+    rng = np.random.default_rng(seed)
+    shape = (height, width)
+    side_px = arena_fraction * min(width, height)
+    mpp = arena_size_m / side_px
+
+    # Arena pose: small rotation, centre jittered but fully inside the frame.
+    angle = np.deg2rad(rng.uniform(-8, 8))
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    reach = side_px / 2 * (abs(np.cos(angle)) + abs(np.sin(angle)))
+    centre = np.array([rng.uniform(reach, width - reach) if width > 2 * reach else width / 2,
+                       rng.uniform(reach, height - reach) if height > 2 * reach else height / 2])
+
+    def to_px(uv: np.ndarray) -> np.ndarray:
+        """Arena coordinates in [0, 1]^2 -> image pixels."""
+        return (np.atleast_2d(uv) - 0.5) * side_px @ rot.T + centre
+
+    corners = to_px(np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float))
+    arena = _fill(shape, corners)
+    border = max(1.0, border_thickness_m / mpp) / side_px
+    inner = _fill(shape, to_px(np.array([[border, border], [1 - border, border],
+                                         [1 - border, 1 - border], [border, 1 - border]])))
+    walls = arena & ~inner
+
+    # Maze walls as thick lines between grid corners (sub-pixel endpoints via shift).
+    wall_layer = np.zeros(shape, np.uint8)
+    thick = max(1, int(round(wall_thickness_m / mpp)))
+    for x0, y0, x1, y1 in _maze_walls(maze_cells, rng, loops):
+        p0, p1 = to_px(np.array([[x0, y0], [x1, y1]], float) / maze_cells)
+        cv2.line(wall_layer, tuple(np.round(p0 * 16).astype(int)), tuple(np.round(p1 * 16).astype(int)),
+                 1, thick, cv2.LINE_8, shift=4)
+    walls |= wall_layer.astype(bool) & arena
+
+    # Obstacle blocks and the marker go into distinct random cells, away from cell walls.
+    cells = rng.permutation(maze_cells * maze_cells)
+    cell = 1.0 / maze_cells
+    for k in range(min(obstacles, len(cells) - 1)):
+        r, c = divmod(int(cells[k]), maze_cells)
+        half = rng.uniform(0.12, 0.22) * cell
+        u, v = (c + 0.5) * cell, (r + 0.5) * cell
+        walls |= _fill(shape, to_px(np.array([[u - half, v - half], [u + half, v - half],
+                                              [u + half, v + half], [u - half, v + half]])))
+    marker_mask = np.zeros(shape, bool)
+    marker_box = None
+    if marker:
+        r, c = divmod(int(cells[-1]), maze_cells)
+        mx, my = to_px(np.array([(c + 0.5) * cell, (r + 0.5) * cell]))[0]
+        long_px, short_px = TURTLEBOT_LENGTH_M / mpp, TURTLEBOT_WIDTH_M / mpp
+        w, h = (long_px, short_px) if rng.random() < 0.5 else (short_px, long_px)
+        x, y = int(round(mx - w / 2)), int(round(my - h / 2))
+        marker_box = (x, y, int(round(w)), int(round(h)))
+        marker_mask[max(0, y):y + marker_box[3], max(0, x):x + marker_box[2]] = True
+
+    # Paint: room floor + clutter, board, walls, marker; then light, shadow, optics, noise.
+    keep_out = cv2.dilate(arena.astype(np.uint8), cv2.getStructuringElement(
+        cv2.MORPH_ELLIPSE, (2 * int(clutter_margin_m / mpp) + 1,) * 2)).astype(bool)
+    img = _wood_floor(height, width, mpp, rng)
+    _clutter(img, keep_out, mpp, clutter, rng)
+    board = np.array([225, 228, 230], np.float32) * rng.uniform(0.95, 1.05, size=3).astype(np.float32)
+    img[arena] = board
+    img[walls] = np.array([45, 45, 50], np.float32) * rng.uniform(0.7, 1.3)
+    if marker:
+        img[marker_mask] = (35, 35, 35)
+        # Top plate and wheel hints: a lighter disc inside the dark body, like a Burger from above.
+        body = np.zeros(shape, np.uint8)
+        cv2.circle(body, (int(mx), int(my)), max(1, int(0.05 / mpp)), 1, -1)
+        img[body.astype(bool) & marker_mask] = (90, 90, 95)
+
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
+    g_angle = rng.uniform(0, 2 * np.pi)
+    ramp = (np.cos(g_angle) * xx / width + np.sin(g_angle) * yy / height)
+    ramp = (ramp - ramp.min()) / max(float(np.ptp(ramp)), 1e-6) - 0.5
+    light = 1.0 + gradient * ramp
+    shadow_mask = np.zeros(shape, bool)
+    if shadow and shadow_strength < 1.0:
+        shadow_mask = _fill(shape, _shadow_polygon(corners, width, height, rng))
+        shade = np.where(shadow_mask, shadow_strength, 1.0).astype(np.float32)
+        light = light * cv2.GaussianBlur(shade, (0, 0), 0.8)  # hard shadow: ~1-2 px penumbra
+    img *= light[..., None]
+    if blur_sigma_px > 0:
+        img = cv2.GaussianBlur(img, (0, 0), blur_sigma_px)
+    img += rng.normal(0, noise_sigma, img.shape).astype(np.float32)
+    image = np.clip(np.round(img), 0, 255).astype(np.uint8)
+
+    free = inner & ~walls & ~marker_mask
+    return ArenaScene(image=image, free=free, arena_mask=arena, wall_mask=walls, shadow_mask=shadow_mask,
+                      marker_box=marker_box, marker_mask=marker_mask, metres_per_pixel=float(mpp),
+                      arena_size_m=float(arena_size_m), arena_corners=corners, seed=int(seed))
