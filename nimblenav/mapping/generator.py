@@ -274,6 +274,12 @@ def generate_map(
     config = config or GeneratorConfig()
     image = check_bgr(image)
     timings: Dict[str, float] = {}
+    # The scale first: it is cheap and fails clearly (no robot found) before a long segmentation.
+    start = time.perf_counter()
+    estimate = config.scale_source().resolve(image)
+    timings["scale_source"] = _lap(start)
+    LOG.info("scale %.3f mm/px (%s)", estimate.m_per_px * 1000, estimate.source)
+
     start = time.perf_counter()
     seg = segmenter or make_segmenter(config.method, config.checkpoint, config.fast)
     mask = segment(image, seg)
@@ -282,7 +288,6 @@ def generate_map(
              "injected" if segmenter else config.method, 100.0 * mask.mean(), timings["segment"])
 
     start = time.perf_counter()
-    estimate = config.scale_source().resolve(image)
     if estimate.roi is not None and config.clear_robot:
         roi = estimate.roi
         mask = mask.copy()
@@ -291,8 +296,8 @@ def generate_map(
                         canvas_cells=config.canvas_cells, fit=config.fit, yaw=config.yaw,
                         origin=config.origin, free_fraction=config.free_fraction)
     timings["scale"] = _lap(start)
-    LOG.info("scale %.3f mm/px (%s) -> %dx%d cells%s", estimate.m_per_px * 1000, estimate.source,
-             scaled.size_cells[0], scaled.size_cells[1], " (cropped)" if scaled.cropped else "")
+    LOG.info("resampled to %dx%d cells at %.3f m/cell%s", scaled.size_cells[0], scaled.size_cells[1],
+             scaled.resolution, " (cropped)" if scaled.cropped else "")
 
     result = GeneratedMap(scaled=scaled, mask=mask, scale=estimate, timings_ms=timings)
     if out_stem is not None:

@@ -1,0 +1,134 @@
+"""``generate_map``: an overhead picture to map_server files, from the shell.
+
+    rosrun nimblenav generate_map --image overhead.png --method controlled --scale auto --out maps/arena
+
+writes ``maps/arena.pgm`` and ``maps/arena.yaml`` (map_saver's format) and prints one summary
+line on stdout; progress goes to stderr. ``--scale`` takes ``auto`` (find the TurtleBot in the
+picture), ``roi:X,Y,W,H`` (the robot's rectangle in pixels, the paper's way), ``gsd:ALT_M,FOCAL_PX``
+or ``gsd:ALT_M,FOCAL_MM,SENSOR_WIDTH_MM`` (from the UAV's altitude) or ``mpp:METRES_PER_PIXEL``.
+Exit status: 0 on success, 1 when the map could not be made (the message says why), 2 on bad
+arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import sys
+from typing import List, Optional, Tuple
+
+from nimblenav.mapping.generator import METHODS, GeneratorConfig, generate_map, load_image
+from nimblenav.mapping.scale import (
+    DEFAULT_FREE_FRACTION,
+    DEFAULT_RESOLUTION_M,
+    FIT_MODES,
+    SCALE_SYNTAX,
+    TURTLEBOT3_BURGER_SIZE_M,
+    OriginSpec,
+)
+
+LOG = logging.getLogger("generate_map")
+
+
+def _canvas(text: str) -> Tuple[int, int]:
+    """``384`` or ``WxH`` -> (height, width)."""
+    parts = text.lower().split("x")
+    try:
+        values = [int(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"canvas must be N or WxH cells, got {text!r}") from None
+    if len(values) == 1:
+        values = values * 2
+    if len(values) != 2 or min(values) <= 0:
+        raise argparse.ArgumentTypeError(f"canvas must be N or WxH cells > 0, got {text!r}")
+    return (values[1], values[0])
+
+
+def _origin(text: str) -> OriginSpec:
+    """``centre``, ``lower-left`` or ``X,Y`` (metres, the lower-left corner of the map)."""
+    if text.strip().lower() in ("centre", "center", "lower-left", "lower_left"):
+        return text.strip().lower()
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"origin must be centre, lower-left or X,Y, got {text!r}") from None
+    return (x, y)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for tests and ``--help``)."""
+    parser = argparse.ArgumentParser(
+        prog="generate_map",
+        description="Turn an overhead UAV picture into map_server files (PGM + YAML) at "
+                    "TurtleBot scale: segment free space, scale to metres, centre in the map canvas.")
+    parser.add_argument("--image", required=True, help="overhead picture (PNG, JPEG, ...)")
+    parser.add_argument("--method", choices=METHODS, default="controlled",
+                        help="segmentation: controlled (OpenCV pipeline), unet (needs --checkpoint), "
+                             "or mask (the picture is already a binary map, white = free); "
+                             "default %(default)s")
+    parser.add_argument("--checkpoint", help="U-Net weights file (--method unet)")
+    parser.add_argument("--fast", action="store_true", help="the controlled pipeline's fast path")
+    parser.add_argument("--scale", default="auto", help=f"{SCALE_SYNTAX}; default %(default)s")
+    parser.add_argument("--robot-size", type=float, default=TURTLEBOT3_BURGER_SIZE_M, metavar="M",
+                        help="robot's longest side for roi/auto scales, m (default %(default)s)")
+    parser.add_argument("--resolution", type=float, default=DEFAULT_RESOLUTION_M, metavar="M",
+                        help="map resolution, m/cell (default %(default)s)")
+    parser.add_argument("--canvas", type=_canvas, default=(384, 384), metavar="N|WxH",
+                        help="map size in cells (default 384)")
+    parser.add_argument("--fit", choices=FIT_MODES, default="error",
+                        help="when the scaled picture exceeds the canvas: error, crop its middle, "
+                             "or grow the canvas (default %(default)s)")
+    parser.add_argument("--yaw", type=float, default=0.0, metavar="DEG",
+                        help="rotate the picture by this angle, degrees counter-clockwise (the map "
+                             "frame angle of the picture's rightward axis); default 0")
+    parser.add_argument("--origin", type=_origin, default="centre", metavar="centre|lower-left|X,Y",
+                        help="map (0,0) at the canvas centre (default), at its lower-left corner, "
+                             "or the lower-left corner's map coordinates X,Y in metres")
+    parser.add_argument("--free-fraction", type=float, default=DEFAULT_FREE_FRACTION, metavar="F",
+                        help="share of a cell that must be free for it to be free (default %(default)s)")
+    parser.add_argument("--keep-robot", action="store_true",
+                        help="leave the robot's own rectangle as segmented (default: mark it free)")
+    parser.add_argument("--format", choices=("pgm", "png"), default="pgm", help="map image format")
+    parser.add_argument("--debug", metavar="DIR", help="also write <name>_mask/_overlay/_map.png to DIR")
+    parser.add_argument("--out", required=True, metavar="STEM",
+                        help="output path without extension: writes STEM.pgm and STEM.yaml")
+    parser.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
+    return parser
+
+
+def config_from_args(args: argparse.Namespace) -> GeneratorConfig:
+    """The :class:`GeneratorConfig` the parsed arguments describe (raises ValueError if bad)."""
+    if not math.isfinite(args.yaw):
+        raise ValueError(f"--yaw must be finite, got {args.yaw}")
+    return GeneratorConfig(
+        method=args.method, checkpoint=args.checkpoint, scale=args.scale, robot_size_m=args.robot_size,
+        resolution=args.resolution, canvas_cells=args.canvas, fit=args.fit, yaw=math.radians(args.yaw),
+        origin=args.origin, free_fraction=args.free_fraction, clear_robot=not args.keep_robot,
+        fast=args.fast, image_format=args.format)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run the CLI; returns the exit status (and exits with it when run as a script)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.ERROR if args.quiet else logging.INFO,
+                        format="generate_map: %(message)s", stream=sys.stderr)
+    try:
+        config = config_from_args(args)
+    except ValueError as exc:
+        parser.error(str(exc))  # exits with status 2
+    try:
+        LOG.info("reading %s", args.image)
+        image = load_image(args.image)
+        result = generate_map(image, config, args.out, debug_dir=args.debug)
+    except (OSError, ValueError, ImportError) as exc:
+        LOG.error("error: %s", exc)
+        return 1
+    print(result.summary())
+    LOG.info("done in %.0f ms", result.timings_ms["total"])
+    return 0
+
+
+def run() -> None:
+    """Entry point for ``scripts/generate_map``."""
+    sys.exit(main())
