@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<!-- The simulated world, ONE node for every robot (as stage_ros is):
+       sim:=lite   NimbleNav's simulator (pkg nimblenav, type simulator)
+       sim:=stage  stage_ros's stageros on a generated world (-u: topics and frames named after
+                   the models, i.e. the robots' namespaces)
+       sim:=none   nothing: real robots bring their own drivers (odom, scan, joint_states, tf).
+     Per robot, either simulator gives <ns>/odom, <ns>/base_pose_ground_truth, a laser scan,
+     tf <ns>/odom -> <ns>/base_footprint and subscribes <ns>/cmd_vel. -->
+<launch>
+  <arg name="sim" default="lite" doc="lite | stage | none"/>
+  <arg name="map" doc="map_server YAML (the lite simulator ray-casts against it)"/>
+  <arg name="robots" doc="YAML list of {name, x, y, yaw}: the robots and their initial poses"/>
+  <arg name="stage_world" default="" doc="stage .world file (sim:=stage)"/>
+  <arg name="stage_gui" default="false"/>
+
+  <node if="$(eval sim == 'lite')" pkg="nimblenav" type="simulator" name="simulator">
+    <rosparam param="robots" subst_value="true">$(arg robots)</rosparam>
+    <param name="map_file" value="$(arg map)"/>
+  </node>
+
+  <node if="$(eval sim == 'stage')" pkg="stage_ros" type="stageros" name="stageros"
+        args="$(eval ('' if stage_gui else '-g ') + '-u ' + stage_world)">
+    <param name="base_watchdog_timeout" value="0.2"/>
+  </node>
+</launch>
