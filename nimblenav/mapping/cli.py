@@ -27,7 +27,7 @@ from nimblenav.mapping.scale import (
     OriginSpec,
 )
 
-LOG = logging.getLogger("generate_map")
+LOG = logging.getLogger(__name__)
 
 
 def _canvas(text: str) -> Tuple[int, int]:
@@ -111,12 +111,27 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Run the CLI; returns the exit status (and exits with it when run as a script)."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.ERROR if args.quiet else logging.INFO,
-                        format="generate_map: %(message)s", stream=sys.stderr)
     try:
         config = config_from_args(args)
     except ValueError as exc:
         parser.error(str(exc))  # exits with status 2
+    # Progress from this module and the generator goes to stderr; the root logger is left alone.
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("generate_map: %(message)s"))
+    logger = logging.getLogger("nimblenav.mapping")
+    saved = (logger.level, logger.propagate)
+    logger.addHandler(handler)
+    logger.setLevel(logging.ERROR if args.quiet else logging.INFO)
+    logger.propagate = False
+    try:
+        return _run(args, config)
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(saved[0])
+        logger.propagate = saved[1]
+
+
+def _run(args: argparse.Namespace, config: GeneratorConfig) -> int:
     try:
         LOG.info("reading %s", args.image)
         image = load_image(args.image)
