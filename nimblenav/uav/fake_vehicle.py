@@ -23,6 +23,7 @@ import argparse
 import dataclasses
 import logging
 import math
+import socket
 import threading
 import time
 from typing import Any, Dict, List, Optional, Tuple
@@ -339,6 +340,13 @@ class FakeVehicle:
             int(round(lon * 1e7)), int(round((self.config.home[2] - down) * 1000)), int(round(-down * 1000)), q,
             self.captures - 1, 1, b"",
         )
+
+
+def free_port(kind: int = socket.SOCK_DGRAM, host: str = "127.0.0.1") -> int:
+    """A port nothing is bound to right now on ``host`` (the OS picks it): for tests and demos."""
+    with socket.socket(socket.AF_INET, kind) as sock:
+        sock.bind((host, 0))
+        return sock.getsockname()[1]
 
 
 def mtype_is(msg: Any, name: str) -> bool:

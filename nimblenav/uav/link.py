@@ -12,7 +12,7 @@ Example:
     .. code-block:: python
 
         link = MavlinkLink("udpin:0.0.0.0:14550")
-        link.connect(timeout_s=10)            # raises HeartbeatTimeout naming the device
+        link.connect(timeout_s=10)            # raises HeartbeatTimeoutError naming the device
         print(link.telemetry().position)
         link.close()
 """
@@ -56,7 +56,7 @@ class ConnectionStringError(LinkError, ValueError):
     """The connection string cannot name a usable MAVLink endpoint."""
 
 
-class HeartbeatTimeout(LinkError, TimeoutError):
+class HeartbeatTimeoutError(LinkError, TimeoutError):
     """No vehicle heartbeat arrived in time."""
 
 
@@ -95,7 +95,8 @@ def parse_connection_string(device: str, baud: int = 115200) -> ConnectionSpec:
     if device.startswith(_PASS_THROUGH_KINDS):
         return ConnectionSpec(device=device, kind=device.split(":", 1)[0], baud=baud)
     if device.lower().endswith(_LOG_SUFFIXES) or device.startswith("csv:"):
-        raise ConnectionStringError(f"{device!r} is a log file; a live link needs a vehicle endpoint (udpin:, tcp:, serial)")
+        raise ConnectionStringError(
+            f"{device!r} is a log file; a live link needs a vehicle endpoint (udpin:, tcp:, serial)")
     kind, sep, rest = device.partition(":")
     if sep and kind in _HOST_PORT_KINDS:
         match = re.fullmatch(r"([^:\s]+):(\d{1,5})", rest)
@@ -296,7 +297,7 @@ class MavlinkLink:
 
         Raises:
             LinkError: the endpoint cannot be opened.
-            HeartbeatTimeout: nothing heard in time; with signing required, the message also says how
+            HeartbeatTimeoutError: nothing heard in time; with signing required, the message also says how
                 many unsigned or wrongly signed messages were dropped (the usual cause).
         """
         self.open()
@@ -308,7 +309,7 @@ class MavlinkLink:
                     "messages were dropped: is the vehicle set up with the same signing key?"
                 )
             self.close()
-            raise HeartbeatTimeout(f"no vehicle heartbeat on {self.spec.device} within {timeout_s:g} s{hint}")
+            raise HeartbeatTimeoutError(f"no vehicle heartbeat on {self.spec.device} within {timeout_s:g} s{hint}")
         state = self.telemetry().state
         assert state is not None  # set by the heartbeat that released the wait
         return state
@@ -371,7 +372,9 @@ class MavlinkLink:
         p = [float(v) for v in params] + [0.0] * (7 - len(params))
         if len(p) != 7:
             raise ValueError(f"COMMAND_LONG takes at most 7 parameters, got {len(params)}")
-        self.send(lambda mav: mav.command_long_send(self.target_system, self.target_component, command, confirmation, *p))
+        self.send(
+            lambda mav: mav.command_long_send(self.target_system, self.target_component, command, confirmation, *p)
+        )
 
     def command_int(self, command: int, frame: int, params: Sequence[float], x: int, y: int, z: float) -> None:
         """Send COMMAND_INT (params 1-4, x/y as 1e7 degrees, z in metres in ``frame``)."""
@@ -495,12 +498,14 @@ class MavlinkLink:
                 logger.warning("MAVLink reader on %s: %s", self.spec.device, exc)
                 with self._send_lock:
                     self._close_connection()
-                self._stop.wait(0.1)
+                self._opened_at = time.monotonic()  # reopen after reconnect_interval_s
+                self._stop.wait(0.05)
 
     def _step(self) -> None:
-        now = time.monotonic()
         conn = self._conn
-        if conn is None:
+        if conn is None:  # between connections: a reopen failed or the socket broke
+            now = time.monotonic()
+            self._check_liveness(now)
             if now - self._opened_at >= self.reconnect_interval_s:
                 self._reopen(now)
             else:
@@ -509,7 +514,23 @@ class MavlinkLink:
         msg = conn.recv_match(blocking=True, timeout=0.05)
         if msg is not None:
             self._handle(msg, time.monotonic())
-        self._periodic(time.monotonic())
+        now = time.monotonic()
+        if now - self._last_gcs_heartbeat >= 1.0:
+            self._last_gcs_heartbeat = now
+            try:
+                self.send(
+                    lambda mav: mav.heartbeat_send(
+                        mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+                    )
+                )
+            except LinkError as exc:
+                logger.debug("GCS heartbeat not sent: %s", exc)
+        if self._check_liveness(now):
+            self._reopen(now)
+        elif not self._link_up and self._ever_up and now - max(self._opened_at, self._last_vehicle_msg) > max(
+            self.reconnect_interval_s, self.link_timeout_s
+        ):
+            self._reopen(now)  # still silent since the last reopen: try a fresh handle again
 
     def _reopen(self, now: float) -> None:
         with self._send_lock:
@@ -522,25 +543,14 @@ class MavlinkLink:
                 self._opened_at = now  # retry after reconnect_interval_s
                 logger.debug("reopen failed: %s", exc)
 
-    def _periodic(self, now: float) -> None:
-        if now - self._last_gcs_heartbeat >= 1.0:
-            self._last_gcs_heartbeat = now
-            try:
-                self.send(
-                    lambda mav: mav.heartbeat_send(
-                        mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
-                    )
-                )
-            except LinkError as exc:
-                logger.debug("GCS heartbeat not sent: %s", exc)
+    def _check_liveness(self, now: float) -> bool:
+        """Declare the link down after ``link_timeout_s`` of silence; True when it just went down."""
         if self._link_up and now - self._last_vehicle_msg > self.link_timeout_s:
-            logger.warning("no message from the vehicle for %.1f s on %s: link down", self.link_timeout_s, self.spec.device)
+            logger.warning(
+                "no message from the vehicle for %.1f s on %s: link down", self.link_timeout_s, self.spec.device)
             self._set_link_up(False)
-            self._reopen(now)
-        elif not self._link_up and self._ever_up and now - max(self._opened_at, self._last_vehicle_msg) > max(
-            self.reconnect_interval_s, self.link_timeout_s
-        ):
-            self._reopen(now)  # still silent since the last reopen: try a fresh handle again
+            return True
+        return False
 
     def _set_link_up(self, up: bool, count: bool = True) -> None:
         if up == self._link_up:
