@@ -108,7 +108,8 @@ def test_connect_reads_heartbeat(link, vehicle):
 def test_streams_are_requested_and_telemetry_arrives(link, vehicle, eventually):
     # The fake vehicle streams nothing until asked (SRx_ = 0): telemetry proves the request worked.
     assert eventually(lambda: vehicle.intervals.get(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT) == pytest.approx(0.1))
-    assert eventually(lambda: None not in (link.telemetry().position, link.telemetry().attitude, link.telemetry().local))
+    assert eventually(lambda: None not in (link.telemetry().position, link.telemetry().attitude))
+    assert eventually(lambda: link.telemetry().local is not None)
     snap = link.telemetry()
     assert snap.position.lat_deg == pytest.approx(vehicle.config.home[0], abs=1e-7)
     assert snap.position.alt_msl_m == pytest.approx(vehicle.config.home[2], abs=1e-3)
@@ -118,10 +119,10 @@ def test_streams_are_requested_and_telemetry_arrives(link, vehicle, eventually):
 
 def test_tcp_link(port, eventually):
     tcp_port = free_port(socket.SOCK_STREAM)
-    with FakeVehicle(f"tcpin:127.0.0.1:{tcp_port}", heartbeat_hz=HEARTBEAT_HZ):
-        with MavlinkLink(f"tcp:127.0.0.1:{tcp_port}", link_timeout_s=LINK_TIMEOUT_S) as link:
-            assert link.connect(timeout_s=5.0).mode == "STABILIZE"
-            assert eventually(lambda: link.telemetry().position is not None)
+    vehicle = FakeVehicle(f"tcpin:127.0.0.1:{tcp_port}", heartbeat_hz=HEARTBEAT_HZ)
+    with vehicle, MavlinkLink(f"tcp:127.0.0.1:{tcp_port}", link_timeout_s=LINK_TIMEOUT_S) as link:
+        assert link.connect(timeout_s=5.0).mode == "STABILIZE"
+        assert eventually(lambda: link.telemetry().position is not None)
 
 
 # ---------------------------------------------------------------------------- link loss
@@ -164,13 +165,13 @@ def _signed_link(port: int, key: bytes, require: bool = True) -> MavlinkLink:
 
 
 def test_signed_vehicle_connects(port):
-    with FakeVehicle(f"udpout:127.0.0.1:{port}", signing_key=KEY, heartbeat_hz=HEARTBEAT_HZ) as vehicle:
-        with _signed_link(port, KEY) as link:
-            link.connect(timeout_s=5.0)
-            commands.set_mode(link, "GUIDED")  # the vehicle, too, requires signed commands
-            assert vehicle.mode == "GUIDED"
-            assert link.stats.unsigned_rejected == 0 and link.stats.bad_signature == 0
-            assert vehicle.unsigned_rejected == 0
+    vehicle = FakeVehicle(f"udpout:127.0.0.1:{port}", signing_key=KEY, heartbeat_hz=HEARTBEAT_HZ)
+    with vehicle, _signed_link(port, KEY) as link:
+        link.connect(timeout_s=5.0)
+        commands.set_mode(link, "GUIDED")  # the vehicle, too, requires signed commands
+        assert vehicle.mode == "GUIDED"
+        assert link.stats.unsigned_rejected == 0 and link.stats.bad_signature == 0
+        assert vehicle.unsigned_rejected == 0
 
 
 def test_unsigned_vehicle_rejected_and_counted(port):
@@ -192,10 +193,10 @@ def test_wrongly_signed_vehicle_rejected_and_counted(port):
 
 
 def test_unsigned_accepted_and_counted_when_not_required(port):
-    with FakeVehicle(f"udpout:127.0.0.1:{port}", heartbeat_hz=HEARTBEAT_HZ):
-        with _signed_link(port, KEY, require=False) as link:
-            link.connect(timeout_s=5.0)
-            assert link.stats.unsigned_accepted >= 1
+    vehicle = FakeVehicle(f"udpout:127.0.0.1:{port}", heartbeat_hz=HEARTBEAT_HZ)
+    with vehicle, _signed_link(port, KEY, require=False) as link:
+        link.connect(timeout_s=5.0)
+        assert link.stats.unsigned_accepted >= 1
 
 
 @pytest.mark.parametrize(
