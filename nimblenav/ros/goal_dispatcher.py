@@ -1,0 +1,455 @@
+"""goal_dispatcher: drives every agent's move_base through a mission, cooperatively.
+
+A thin adapter around :class:`nimblenav.mission.MissionScheduler`: one
+``actionlib.SimpleActionClient('<ns>/move_base', MoveBaseAction)`` per agent, plan costs from
+``<ns>/move_base_node/make_plan``, results and feedback queued from actionlib's threads and fed to
+the scheduler from the main loop, which carries out its commands (send, cancel).
+
+ROS Parameters:
+    ~mission (str): path of the mission YAML (see :mod:`nimblenav.mission.model`).
+    ~mission_yaml (str or dict): the mission inline, used when ~mission is empty.
+    ~agents (list of str or "a,b"): agent namespaces (turtle_0, ...); default: the mission's.
+    ~action_name (str, "move_base"): the action, relative to each namespace.
+    ~make_plan_service (str, "move_base_node/make_plan"): relative to each namespace; "" = no
+        planner, costs are straight-line distances.
+    ~plan_tolerance (float, 0.0), ~plan_timeout_s (float, 5.0), ~plan_candidates (int, 0 = all).
+    ~base_frame (str, "base_footprint"): the robot frame is ``<ns>/<base_frame>``, for the start
+        of plans and for straight-line estimates.
+    ~server_wait_s (float, 30.0): how long to wait for the move_base servers at start.
+    ~server_lost_s (float, 3.0): no action status for this long means the agent is lost.
+    ~map_topic (str, "/map"), ~map_wait_s (float, 10.0), ~check_map (bool, true): refuse goals
+        off the map; ~refuse_occupied (bool, false): also refuse goals in occupied cells.
+    ~rate_hz (float, 10.0), ~cancel_wait_s (float, 2.0), ~mission_timeout_s (float, 0 = none).
+    ~summary_file (str, ""): write the summary there (.json or .csv).
+    ~one_shot (bool, true): exit when the mission ends; exit code 0 = every goal succeeded,
+        1 = the mission ran but some goal failed, 2 = refused or could not start.
+
+Publishers:
+    ~progress (std_msgs/String, JSON): every mission event, and a snapshot every second.
+    ~summary (std_msgs/String, JSON, latched): the summary when the mission ends (or is refused).
+
+Actions (clients):
+    <ns>/move_base (move_base_msgs/MoveBaseAction), one per agent.
+
+Services (clients):
+    <ns>/move_base_node/make_plan (nav_msgs/GetPlan).
+"""
+from __future__ import annotations
+
+import concurrent.futures
+import json
+import math
+import queue
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional, Tuple
+
+import actionlib
+import rospy
+import tf2_ros
+import yaml
+from actionlib_msgs.msg import GoalStatusArray
+from geometry_msgs.msg import PoseStamped
+from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
+from nav_msgs.msg import OccupancyGrid
+from nav_msgs.srv import GetPlan, GetPlanRequest
+from std_msgs.msg import String
+
+from nimblenav.mission import (
+    CancelGoal,
+    GoalSpec,
+    MapCheck,
+    Mission,
+    MissionError,
+    MissionScheduler,
+    Outcome,
+    SchedulerConfig,
+    SendGoal,
+    grid_check,
+    load_mission,
+    outcome_from_status,
+    parse_mission,
+    summary_lines,
+    write_summary,
+)
+
+EXIT_OK, EXIT_FAILED, EXIT_REFUSED = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class DispatcherConfig:
+    """Every ~parameter, read once at start."""
+
+    mission: str
+    mission_yaml: Any
+    agents: Optional[Tuple[str, ...]]
+    action_name: str
+    make_plan_service: str
+    plan_tolerance: float
+    plan_timeout_s: float
+    plan_candidates: int
+    base_frame: str
+    server_wait_s: float
+    server_lost_s: float
+    map_topic: str
+    map_wait_s: float
+    check_map: bool
+    refuse_occupied: bool
+    rate_hz: float
+    cancel_wait_s: float
+    mission_timeout_s: float
+    summary_file: str
+    one_shot: bool
+
+
+def load_config() -> DispatcherConfig:
+    """Read the node's parameters (see the module docstring)."""
+    agents = rospy.get_param("~agents", None)
+    if isinstance(agents, str):
+        agents = [a.strip() for a in agents.replace(" ", ",").split(",") if a.strip()]
+    return DispatcherConfig(
+        mission=str(rospy.get_param("~mission", "")),
+        mission_yaml=rospy.get_param("~mission_yaml", ""),
+        agents=tuple(str(a).strip("/") for a in agents) if agents else None,
+        action_name=str(rospy.get_param("~action_name", "move_base")),
+        make_plan_service=str(rospy.get_param("~make_plan_service", "move_base_node/make_plan")),
+        plan_tolerance=float(rospy.get_param("~plan_tolerance", 0.0)),
+        plan_timeout_s=float(rospy.get_param("~plan_timeout_s", 5.0)),
+        plan_candidates=int(rospy.get_param("~plan_candidates", 0)),
+        base_frame=str(rospy.get_param("~base_frame", "base_footprint")),
+        server_wait_s=float(rospy.get_param("~server_wait_s", 30.0)),
+        server_lost_s=float(rospy.get_param("~server_lost_s", 3.0)),
+        map_topic=str(rospy.get_param("~map_topic", "/map")),
+        map_wait_s=float(rospy.get_param("~map_wait_s", 10.0)),
+        check_map=bool(rospy.get_param("~check_map", True)),
+        refuse_occupied=bool(rospy.get_param("~refuse_occupied", False)),
+        rate_hz=float(rospy.get_param("~rate_hz", 10.0)),
+        cancel_wait_s=float(rospy.get_param("~cancel_wait_s", 2.0)),
+        mission_timeout_s=float(rospy.get_param("~mission_timeout_s", 0.0)),
+        summary_file=str(rospy.get_param("~summary_file", "")),
+        one_shot=bool(rospy.get_param("~one_shot", True)),
+    )
+
+
+def path_length(poses: List[PoseStamped]) -> float:
+    """The length of a nav_msgs/Path's poses, in metres."""
+    return sum(math.hypot(b.pose.position.x - a.pose.position.x, b.pose.position.y - a.pose.position.y)
+               for a, b in zip(poses, poses[1:]))
+
+
+def map_check_from_msg(msg: OccupancyGrid, refuse_occupied: bool) -> MapCheck:
+    """A mission map check for an OccupancyGrid message."""
+    import numpy as np  # only needed here
+
+    grid = np.asarray(msg.data, dtype=np.int8).reshape(msg.info.height, msg.info.width)
+    origin = (msg.info.origin.position.x, msg.info.origin.position.y)
+    return grid_check(grid, msg.info.resolution, origin, refuse_occupied=refuse_occupied)
+
+
+def goal_message(goal: GoalSpec, frame_id: str) -> MoveBaseGoal:
+    """A MoveBaseGoal in ``frame_id`` with the goal's normalised yaw quaternion, stamped now."""
+    msg = MoveBaseGoal()
+    msg.target_pose.header.frame_id = frame_id
+    msg.target_pose.header.stamp = rospy.Time.now()
+    msg.target_pose.pose.position.x, msg.target_pose.pose.position.y = goal.x, goal.y
+    q = msg.target_pose.pose.orientation
+    q.x, q.y, q.z, q.w = goal.quaternion()
+    return msg
+
+
+class Agent:
+    """One agent's action client, planner proxy and liveness."""
+
+    def __init__(self, name: str, cfg: DispatcherConfig) -> None:
+        self.name = name
+        self.client = actionlib.SimpleActionClient(f"/{name}/{cfg.action_name}", MoveBaseAction)
+        self.plan_name = f"/{name}/{cfg.make_plan_service}" if cfg.make_plan_service else ""
+        self.plan_proxy = rospy.ServiceProxy(self.plan_name, GetPlan) if self.plan_name else None
+        self.frame = f"{name}/{cfg.base_frame}"
+        self.last_status = None  # ROS time of the last action status message
+        self.last_xy: Optional[Tuple[float, float]] = None
+        self.active_token: Optional[int] = None
+        self.warned_plan = False
+        self._status_sub = rospy.Subscriber(f"/{name}/{cfg.action_name}/status", GoalStatusArray,
+                                            self._on_status, queue_size=1)
+
+    def _on_status(self, _msg: GoalStatusArray) -> None:
+        self.last_status = rospy.get_time()
+
+
+class GoalDispatcher:
+    """The node: mission in, goals out, summary at the end."""
+
+    def __init__(self, cfg: DispatcherConfig, mission: Mission) -> None:
+        self.cfg = cfg
+        self.mission = mission
+        self.events: "queue.Queue[tuple]" = queue.Queue()
+        self.progress_pub = rospy.Publisher("~progress", String, queue_size=100, latch=True)
+        self.summary_pub = rospy.Publisher("~summary", String, queue_size=1, latch=True)
+        self.tf_buffer = tf2_ros.Buffer()
+        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
+        self.agents: Dict[str, Agent] = {n: Agent(n, cfg) for n in mission.agents}
+        self.pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(2, len(self.agents)))
+        self.scheduler = MissionScheduler(
+            mission, cost_fn=self.plan_cost, estimate_fn=self.estimate, clock=rospy.get_time,
+            config=SchedulerConfig(plan_candidates=cfg.plan_candidates, cancel_wait_s=cfg.cancel_wait_s,
+                                   mission_timeout_s=cfg.mission_timeout_s))
+        self.lock = threading.Lock()
+        rospy.on_shutdown(self.shutdown)
+
+    # --------------------------------------------------------------------- positions and costs
+    def pose_xy(self, agent: Agent) -> Optional[Tuple[float, float]]:
+        """The agent's position in the mission frame: tf first, else its last feedback."""
+        try:
+            tf = self.tf_buffer.lookup_transform(self.mission.frame_id, agent.frame, rospy.Time(0),
+                                                 rospy.Duration(0.05))
+            return (tf.transform.translation.x, tf.transform.translation.y)
+        except (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException):
+            return agent.last_xy
+
+    def estimate(self, name: str, goal: GoalSpec) -> Optional[float]:
+        """The straight-line distance from the agent to the goal (None if its pose is unknown)."""
+        xy = self.pose_xy(self.agents[name])
+        return None if xy is None else math.hypot(goal.x - xy[0], goal.y - xy[1])
+
+    def plan_cost(self, name: str, goal: GoalSpec) -> Optional[float]:
+        """The planned path length from make_plan; None when the planner finds no path.
+
+        When the service is missing or fails (it refuses while a goal is active), the
+        straight-line estimate stands in, so a mission still runs on a stack without make_plan.
+        """
+        agent = self.agents[name]
+        if agent.plan_proxy is None:
+            return self.estimate(name, goal)
+        req = GetPlanRequest()
+        xy = self.pose_xy(agent)
+        if xy is not None:
+            req.start.header.frame_id = self.mission.frame_id
+            req.start.pose.position.x, req.start.pose.position.y = xy
+            req.start.pose.orientation.w = 1.0
+        # else: an empty start frame asks move_base to plan from the robot's own pose
+        req.goal = goal_message(goal, self.mission.frame_id).target_pose
+        req.tolerance = self.cfg.plan_tolerance
+        try:
+            agent.plan_proxy.wait_for_service(timeout=min(1.0, self.cfg.plan_timeout_s))
+            future = self.pool.submit(agent.plan_proxy.call, req)
+            resp = future.result(timeout=self.cfg.plan_timeout_s)
+        except (rospy.ROSException, rospy.ServiceException, concurrent.futures.TimeoutError) as exc:
+            if not agent.warned_plan:
+                rospy.logwarn("%s: make_plan (%s) unavailable (%s); using straight-line costs",
+                              name, agent.plan_name, exc)
+                agent.warned_plan = True
+            return self.estimate(name, goal)
+        if not resp.plan.poses:
+            return None
+        return path_length(resp.plan.poses)
+
+    # --------------------------------------------------------------------- start
+    def wait_for_servers(self) -> List[str]:
+        """Wait (together, up to ~server_wait_s) for every move_base; returns the agents that came up."""
+        deadline = time.monotonic() + self.cfg.server_wait_s
+        up: List[str] = []
+        for name, agent in self.agents.items():
+            left = max(0.1, deadline - time.monotonic())
+            if agent.client.wait_for_server(rospy.Duration(left)):
+                up.append(name)
+                agent.last_status = rospy.get_time()
+            else:
+                rospy.logerr("%s: no move_base action server at %s within %.0f s: dropped",
+                             name, agent.client.action_client.ns, self.cfg.server_wait_s)
+        return up
+
+    # --------------------------------------------------------------------- actionlib callbacks
+    def _done_cb(self, name: str, token: int):
+        def done(state: int, _result: Any) -> None:
+            text = self.agents[name].client.get_goal_status_text()
+            self.events.put(("result", name, token, state, text))
+        return done
+
+    def _feedback_cb(self, name: str, token: int):
+        def feedback(fb: Any) -> None:
+            p = fb.base_position.pose.position
+            self.events.put(("feedback", name, token, p.x, p.y))
+        return feedback
+
+    # --------------------------------------------------------------------- the loop
+    def _drain_inputs(self) -> None:
+        while True:
+            try:
+                kind, name, token, *rest = self.events.get_nowait()
+            except queue.Empty:
+                return
+            if kind == "feedback":
+                self.agents[name].last_xy = (rest[0], rest[1])
+                self.scheduler.on_feedback(name, token, rest[0], rest[1])
+                continue
+            state, text = rest
+            try:
+                outcome = outcome_from_status(state)
+            except ValueError:
+                outcome = Outcome.LOST
+            if self.agents[name].active_token == token:
+                self.agents[name].active_token = None
+            self.scheduler.on_result(name, token, outcome, text or "")
+
+    def _check_liveness(self) -> None:
+        now = rospy.get_time()
+        for name, agent in self.agents.items():
+            if name not in self.scheduler.live_agents() or agent.last_status is None:
+                continue
+            if now - agent.last_status > self.cfg.server_lost_s:
+                reason = (f"move_base server {agent.client.action_client.ns} silent for "
+                          f"{now - agent.last_status:.1f} s")
+                rospy.logerr("%s: %s: dropped, its goals go to the others", name, reason)
+                agent.client.cancel_goal()  # in case it only stalled: it must not drive on
+                agent.active_token = None
+                self.scheduler.on_agent_lost(name, reason)
+
+    def _execute(self, commands: List[Any]) -> None:
+        for cmd in commands:
+            agent = self.agents[cmd.agent]
+            if isinstance(cmd, SendGoal):
+                agent.client.send_goal(goal_message(cmd.goal, cmd.frame_id),
+                                       done_cb=self._done_cb(cmd.agent, cmd.token),
+                                       feedback_cb=self._feedback_cb(cmd.agent, cmd.token))
+                agent.active_token = cmd.token
+            elif isinstance(cmd, CancelGoal):
+                rospy.logwarn("%s: cancelling goal %s: %s", cmd.agent, cmd.goal_id, cmd.reason)
+                if agent.active_token == cmd.token:
+                    agent.client.cancel_goal()
+
+    def _publish_events(self) -> None:
+        for event in self.scheduler.drain_events():
+            self.progress_pub.publish(String(data=json.dumps(event)))
+            rospy.loginfo("mission: %s", _event_text(event))
+
+    def _publish_snapshot(self) -> None:
+        snap = self.scheduler.progress()
+        snap["event"] = "progress"
+        self.progress_pub.publish(String(data=json.dumps(snap)))
+
+    def run(self) -> int:
+        """Run the mission to its end; returns the exit code."""
+        up = self.wait_for_servers()
+        with self.lock:
+            for name in self.agents:
+                if name not in up:
+                    self.scheduler.on_agent_lost(name, "no move_base action server at start")
+        if not up:
+            rospy.logerr("mission %s: no agent's move_base came up; nothing to do", self.mission.name)
+        rate = rospy.Rate(self.cfg.rate_hz)
+        last_snapshot = 0.0
+        while not rospy.is_shutdown():
+            with self.lock:
+                self._drain_inputs()
+                self._check_liveness()
+                self._execute(self.scheduler.step())
+                self._publish_events()
+                if time.monotonic() - last_snapshot >= 1.0:
+                    self._publish_snapshot()
+                    last_snapshot = time.monotonic()
+                if self.scheduler.done:
+                    break
+            try:
+                rate.sleep()
+            except rospy.ROSInterruptException:
+                break
+        if rospy.is_shutdown() and not self.scheduler.done:
+            return EXIT_FAILED
+        self.finish()
+        if not up:
+            return EXIT_REFUSED
+        return EXIT_OK if self.scheduler.succeeded else EXIT_FAILED
+
+    def finish(self) -> None:
+        """Log, publish and write the summary."""
+        summary = self.scheduler.summary()
+        for line in summary_lines(summary):
+            (rospy.loginfo if summary["succeeded"] else rospy.logwarn)(line)
+        self._publish_snapshot()
+        self.summary_pub.publish(String(data=json.dumps(summary)))
+        if self.cfg.summary_file:
+            try:
+                write_summary(summary, self.cfg.summary_file)
+                rospy.loginfo("summary written to %s", self.cfg.summary_file)
+            except (OSError, ValueError) as exc:
+                rospy.logerr("cannot write the summary to %s: %s", self.cfg.summary_file, exc)
+
+    def shutdown(self) -> None:
+        """Cancel every goal this dispatcher still has running (rospy calls this on shutdown)."""
+        # No lock: the main loop may hold it while rospy shuts down; cancel_goal is thread-safe.
+        cancelled = [n for n, a in self.agents.items() if a.active_token is not None]
+        for name in cancelled:
+            self.agents[name].client.cancel_goal()
+            self.agents[name].active_token = None
+        if cancelled:
+            rospy.logwarn("shutdown: cancelled the goals of %s", ", ".join(cancelled))
+            time.sleep(0.3)  # let the cancel messages leave before the connections close
+        self.pool.shutdown(wait=False)
+
+
+def _event_text(event: Dict[str, Any]) -> str:
+    fields = " ".join(f"{k}={v}" for k, v in event.items() if k not in ("event", "t"))
+    return f"[{event.get('t', 0):.1f} s] {event.get('event')} {fields}"
+
+
+def read_mission(cfg: DispatcherConfig) -> Mission:
+    """Load and validate the mission named by the parameters (MissionError if refused)."""
+    map_check = None
+    if cfg.check_map:
+        try:
+            msg = rospy.wait_for_message(cfg.map_topic, OccupancyGrid, timeout=cfg.map_wait_s)
+        except rospy.ROSException:
+            raise MissionError([f"no map on {cfg.map_topic} within {cfg.map_wait_s:g} s, so goals cannot "
+                                "be checked against it (start the map server, or set ~check_map false)"],
+                               cfg.mission or "~mission_yaml") from None
+        map_check = map_check_from_msg(msg, cfg.refuse_occupied)
+    agents = list(cfg.agents) if cfg.agents else None
+    if cfg.mission:
+        return load_mission(cfg.mission, agents, map_check)
+    if isinstance(cfg.mission_yaml, dict):
+        return parse_mission(cfg.mission_yaml, agents, map_check, "~mission_yaml")
+    if isinstance(cfg.mission_yaml, str) and cfg.mission_yaml.strip():
+        try:
+            data = yaml.safe_load(cfg.mission_yaml)
+        except yaml.YAMLError as exc:
+            raise MissionError([f"not valid YAML: {exc}"], "~mission_yaml") from exc
+        return parse_mission(data, agents, map_check, "~mission_yaml")
+    raise MissionError(["no mission: set ~mission (a YAML file) or ~mission_yaml"], rospy.get_name())
+
+
+def refuse(cfg: DispatcherConfig, error: MissionError) -> None:
+    """Report a refused mission: log each problem, publish and write a summary saying so."""
+    rospy.logerr("%s", error)
+    summary = {"mission": None, "source": error.source, "refused": True, "succeeded": False,
+               "problems": error.problems, "goals_total": 0, "goals_succeeded": 0, "goals": []}
+    pub = rospy.Publisher("~summary", String, queue_size=1, latch=True)
+    pub.publish(String(data=json.dumps(summary)))
+    if cfg.summary_file:
+        try:
+            write_summary(summary, cfg.summary_file)
+        except (OSError, ValueError) as exc:
+            rospy.logerr("cannot write the summary to %s: %s", cfg.summary_file, exc)
+
+
+def main() -> None:
+    """Entry point of scripts/goal_dispatcher."""
+    rospy.init_node("goal_dispatcher")
+    cfg = load_config()
+    try:
+        mission = read_mission(cfg)
+    except MissionError as error:
+        refuse(cfg, error)
+        code = EXIT_REFUSED
+    else:
+        rospy.loginfo("mission %s from %s: %d goal(s) for %s", mission.name, mission.source,
+                      len(mission.goals), ", ".join(mission.agents))
+        node = GoalDispatcher(cfg, mission)
+        code = node.run()
+    if not cfg.one_shot and not rospy.is_shutdown():
+        rospy.spin()
+    time.sleep(0.2)  # latched summary: let subscribers that are connecting get it
+    rospy.signal_shutdown(f"mission ended, exit code {code}")
+    sys.exit(code)
