@@ -185,7 +185,7 @@ class GoalDispatcher:
     def __init__(self, cfg: DispatcherConfig, mission: Mission) -> None:
         self.cfg = cfg
         self.mission = mission
-        self.events: "queue.Queue[tuple]" = queue.Queue()
+        self.events: queue.Queue = queue.Queue()
         self.progress_pub = rospy.Publisher("~progress", String, queue_size=100, latch=True)
         self.summary_pub = rospy.Publisher("~summary", String, queue_size=1, latch=True)
         self.tf_buffer = tf2_ros.Buffer()

@@ -36,7 +36,7 @@ def run_dispatcher(mission: Any, params: Dict[str, Any], timeout_s: float = 60.0
         rospy.set_param(f"/{name}/{key}", value)
     proc = subprocess.run([sys.executable, SCRIPT, f"__name:={name}"], stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, timeout=timeout_s, check=False,
-                          universal_newlines=True)
+                          text=True)
     if os.environ.get("DISPATCHER_TEST_LOG"):  # debugging aid: show the dispatcher's log
         sys.stderr.write(proc.stdout)
     summary = None
