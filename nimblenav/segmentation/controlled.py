@@ -196,7 +196,7 @@ class ControlledResult:
     fast: bool
 
 
-def load_image(path: Union[str, "os.PathLike[str]"]) -> np.ndarray:
+def load_image(path: Union[str, os.PathLike[str]]) -> np.ndarray:
     """Read an image file unchanged (any depth/channels), with clear errors.
 
     Raises:
@@ -358,8 +358,8 @@ def _faithful(image: np.ndarray, params: ControlledParams) -> ControlledResult:
                             free=roi & ~obstacles, params=params, fast=False)
 
 
-def _reduced_blur(plane: np.ndarray, ksize: int, sigma: float, f: int) -> np.ndarray:
-    """Gaussian blur of ``plane`` computed at 1/f resolution and enlarged back (see module doc)."""
+def _reduced_blur(plane: np.ndarray, ksize: int, sigma: float, f: int, enlarge: bool = True) -> np.ndarray:
+    """Gaussian blur of ``plane`` computed at 1/f resolution (enlarged back unless ``enlarge=False``)."""
     if f == 1:
         return cv2.GaussianBlur(plane, (ksize, ksize), sigma)
     height, width = plane.shape[:2]
@@ -367,7 +367,21 @@ def _reduced_blur(plane: np.ndarray, ksize: int, sigma: float, f: int) -> np.nda
     sigma_small = math.sqrt(max(sigma * sigma - (f * f - 1) / 12.0, 0.25)) / f
     k_small = 2 * max(1, int(round((ksize // 2) / f))) + 1  # same truncation radius in full-res px
     small = cv2.GaussianBlur(small, (k_small, k_small), sigma_small)
-    return cv2.resize(small, (width, height), interpolation=cv2.INTER_LINEAR)
+    return _enlarge_grey(small, (height, width)) if enlarge else small
+
+
+def _enlarge_grey(plane: np.ndarray, shape: Tuple[int, int]) -> np.ndarray:
+    """Bilinear enlargement of a reduced plane to ``shape`` (H, W); identity when sizes match."""
+    if plane.shape[:2] == tuple(shape):
+        return plane
+    return cv2.resize(plane, (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR)
+
+
+def _enlarge_u8(mask: np.ndarray, shape: Tuple[int, int]) -> np.ndarray:
+    """Nearest-neighbour enlargement of a uint8 mask to ``shape`` (H, W)."""
+    if mask.shape[:2] == tuple(shape):
+        return np.ascontiguousarray(mask)
+    return cv2.resize(mask, (shape[1], shape[0]), interpolation=cv2.INTER_NEAREST)
 
 
 def _enlarge(mask: np.ndarray, shape: Tuple[int, int]) -> np.ndarray:
@@ -382,7 +396,8 @@ def _fast(image: np.ndarray, params: ControlledParams) -> ControlledResult:
     shape = image.shape[:2]
     grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     dilated = cv2.dilate(grey, np.ones((params.dilate_ksize,) * 2, np.uint8))
-    background = _reduced_blur(dilated, params.blur_ksize, s1, f)
+    background_small = _reduced_blur(dilated, params.blur_ksize, s1, f, enlarge=False)
+    background = _enlarge_grey(background_small, shape)
     otsu_input = threshold = otsu = otsu_roi = None
     small_shape = (max(1, shape[0] // f), max(1, shape[1] // f))
     if params.map_rule == "paper":
@@ -397,15 +412,30 @@ def _fast(image: np.ndarray, params: ControlledParams) -> ControlledResult:
         otsu_roi = _enlarge(paper_roi(otsu_small, params, scale=f), shape)
         obstacles, roi = otsu > 0, otsu_roi
     else:
-        # I < (1 - t) * bg in integers: scale the background once, compare once.
+        # I < (1 - t) * bg in integers: scale the background once, compare once (0/1 uint8).
+        limit_small = cv2.convertScaleAbs(background_small, alpha=1.0 - params.relative_threshold)
         limit = cv2.convertScaleAbs(background, alpha=1.0 - params.relative_threshold)
         raw = cv2.compare(grey, limit, cv2.CMP_LT)
-        pooled = (cv2.resize(raw, small_shape[::-1], interpolation=cv2.INTER_AREA) > 0).astype(np.uint8)
-        roi_small, small_holes = refined_roi(pooled, params, scale=f)
-        roi = _enlarge(roi_small, shape)
+        # Any-obstacle pooling without touching the full mask again: a block holds an obstacle pixel
+        # iff its darkest pixel (erosion = min filter) is below the block's limit.
+        if f > 1:
+            darkest = cv2.erode(grey, np.ones((f, f), np.uint8), anchor=(0, 0))
+            darkest = np.ascontiguousarray(darkest[: small_shape[0] * f: f, : small_shape[1] * f: f])
+            pooled = cv2.compare(darkest, limit_small, cv2.CMP_LT) // 255
+        else:
+            pooled = raw // 255
+        roi_small, holes_small = refined_roi(pooled, params, scale=f)
+        # One enlargement of "inside the ROI and not a filled hole", then the trim: the blocky
+        # edge reaches up to f - 1 px past the outer wall (and past filled holes, which lie
+        # inside obstacles anyway).
+        keep = _enlarge_u8((roi_small & ~holes_small).view(np.uint8), shape)
         if f > 1 and params.roi_mode != "none":
-            roi = cv2.erode(roi.astype(np.uint8), np.ones((2 * f - 1,) * 2, np.uint8)) > 0
-        obstacles = (raw > 0) | _enlarge(small_holes, shape)
+            keep = cv2.erode(keep, np.ones((2 * f - 1,) * 2, np.uint8))
+        free = cv2.bitwise_and(keep, cv2.bitwise_not(raw)).view(np.bool_)
+        return ControlledResult(image=image, dilated=dilated, background=background, difference=None,
+                                first_step=None, otsu_input=None, otsu_threshold=None, otsu=None,
+                                otsu_roi=None, obstacles=raw > 0,
+                                roi=keep.view(np.bool_), free=free, params=params, fast=True)
     return ControlledResult(image=image, dilated=dilated, background=background, difference=None,
                             first_step=None, otsu_input=otsu_input, otsu_threshold=threshold, otsu=otsu,
                             otsu_roi=otsu_roi, obstacles=obstacles, roi=roi, free=roi & ~obstacles,
