@@ -1,0 +1,216 @@
+"""map_generator: the UAV's overhead picture becomes the fleet's map (files + OccupancyGrid).
+
+A thin adapter around :func:`nimblenav.mapping.generator.generate_map`: read the parameters
+once, take a picture from a file or the camera topic, write ``<output>.pgm`` / ``<output>.yaml``
+and publish the grid latched, so that a map_server (or anyone) can use it.
+
+ROS Parameters (private):
+    ~method (str, "controlled"): controlled | unet | mask (see the generator).
+    ~checkpoint (str, ""): U-Net weights (method unet).
+    ~fast (bool, false): the controlled pipeline's fast path.
+    ~scale (str, "auto"): auto | roi:X,Y,W,H | gsd:ALT_M,FOCAL_PX | gsd:ALT_M,FOCAL_MM,SENSOR_MM | mpp:V.
+    ~robot_size (float, 0.178): the robot's longest side (m) for roi/auto scales.
+    ~resolution (float, 0.05): m/cell.
+    ~canvas_width, ~canvas_height (int, 384): map size in cells.
+    ~fit (str, "error"): error | crop | grow when the picture exceeds the canvas.
+    ~yaw (float, 0.0): rotation applied to the picture, rad counter-clockwise.
+    ~origin (str or [x, y], "centre"): centre | lower-left | [x, y] of the lower-left corner.
+    ~free_fraction (float, 0.9): share of a cell that must be free for it to be free.
+    ~clear_robot (bool, true): mark the robot's rectangle free when the scale came from it.
+    ~image_format (str, "pgm"): pgm | png.
+    ~output (str, ""): output path without extension; empty = publish only, write no files.
+    ~debug_dir (str, ""): also write debug PNGs there.
+    ~image_file (str, ""): generate once from this file at start-up instead of (before) the topic.
+    ~image_topic (str, "image"): sensor_msgs/Image topic; ``<image_topic>/compressed`` is
+        subscribed as sensor_msgs/CompressedImage too.
+    ~once (bool, false): stop listening to the topic after the first map made.
+    ~map_topic (str, "~map"): where the OccupancyGrid goes.
+    ~frame_id (str, "map"): the grid's header frame.
+
+Subscribers:
+    <image_topic> (sensor_msgs/Image): bgr8, rgb8, bgra8, rgba8 or mono8; others are refused.
+    <image_topic>/compressed (sensor_msgs/CompressedImage): anything OpenCV decodes.
+
+Publishers:
+    <map_topic> (nav_msgs/OccupancyGrid, latched): the last map made.
+    ~status (std_msgs/String, latched): "waiting: ...", "ok: <summary>" or "error: <reason>".
+
+Pictures are processed on a worker thread through a one-slot queue (a newer picture replaces
+one not yet started), so callbacks never block; a bad picture logs an error, sets the status
+and the node keeps running.
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import Any, Callable, Optional, Tuple
+
+import rospy
+from nav_msgs.msg import OccupancyGrid
+from sensor_msgs.msg import CompressedImage, Image
+from std_msgs.msg import String
+
+from nimblenav.mapping.generator import (
+    GeneratedMap,
+    GeneratorConfig,
+    generate_map,
+    image_from_compressed,
+    image_from_raw,
+    load_image,
+)
+from nimblenav.mapping.map_files import OccupancyMap
+from nimblenav.ros.msg_conv import occupancy_map_to_msg
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """The node's parameters, read once and validated."""
+
+    generator: GeneratorConfig
+    output: str
+    debug_dir: str
+    image_file: str
+    image_topic: str
+    once: bool
+    map_topic: str
+    frame_id: str
+
+
+def _origin_param(value: Any) -> Any:
+    if isinstance(value, (list, tuple)):
+        return tuple(float(v) for v in value)
+    return str(value)
+
+
+def load_config() -> NodeConfig:
+    """Read every ``~`` parameter (see the module docstring); raises ValueError if one is bad."""
+    p = rospy.get_param
+    generator = GeneratorConfig(
+        method=str(p("~method", "controlled")),
+        checkpoint=str(p("~checkpoint", "")) or None,
+        scale=str(p("~scale", "auto")),
+        robot_size_m=float(p("~robot_size", 0.178)),
+        resolution=float(p("~resolution", 0.05)),
+        canvas_cells=(int(p("~canvas_height", 384)), int(p("~canvas_width", 384))),
+        fit=str(p("~fit", "error")),
+        yaw=float(p("~yaw", 0.0)),
+        origin=_origin_param(p("~origin", "centre")),
+        free_fraction=float(p("~free_fraction", 0.9)),
+        clear_robot=bool(p("~clear_robot", True)),
+        fast=bool(p("~fast", False)),
+        image_format=str(p("~image_format", "pgm")),
+    )
+    return NodeConfig(generator=generator, output=str(p("~output", "")), debug_dir=str(p("~debug_dir", "")),
+                      image_file=str(p("~image_file", "")), image_topic=str(p("~image_topic", "image")),
+                      once=bool(p("~once", False)), map_topic=str(p("~map_topic", "~map")),
+                      frame_id=str(p("~frame_id", "map")))
+
+
+class LatestSlot:
+    """A one-item queue: ``put`` replaces what is waiting; ``get`` blocks until an item or stop."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._item: Optional[Tuple[str, Callable[[], Any]]] = None
+        self._stopped = False
+
+    def put(self, label: str, decode: Callable[[], Any]) -> None:
+        with self._cond:
+            self._item = (label, decode)
+            self._cond.notify()
+
+    def get(self) -> Optional[Tuple[str, Callable[[], Any]]]:
+        with self._cond:
+            while self._item is None and not self._stopped:
+                self._cond.wait(0.5)
+            item, self._item = self._item, None
+            return item
+
+    def stop(self) -> None:
+        with self._cond:
+            self._stopped = True
+            self._cond.notify_all()
+
+
+class MapGeneratorNode:
+    """Publishers and subscribers; every picture goes through :meth:`process`."""
+
+    def __init__(self, config: NodeConfig) -> None:
+        self.config = config
+        self.map_pub = rospy.Publisher(config.map_topic, OccupancyGrid, queue_size=1, latch=True)
+        self.status_pub = rospy.Publisher("~status", String, queue_size=1, latch=True)
+        self.slot = LatestSlot()
+        self.maps_made = 0
+        self.subscribers = []
+        if config.image_file:
+            self.slot.put(f"file {config.image_file}", lambda: load_image(config.image_file))
+        self.subscribers = [
+            rospy.Subscriber(config.image_topic, Image, self._on_image, queue_size=1, buff_size=2 ** 24),
+            rospy.Subscriber(config.image_topic + "/compressed", CompressedImage, self._on_compressed,
+                             queue_size=1, buff_size=2 ** 24),
+        ]
+        topic = rospy.resolve_name(config.image_topic)
+        self._status(f"waiting: reading {config.image_file}" if config.image_file else
+                     f"waiting: no picture yet on {topic} (sensor_msgs/Image) or {topic}/compressed")
+        self.worker = threading.Thread(target=self._work, name="map_generator", daemon=True)
+        self.worker.start()
+
+    def _on_image(self, msg: Image) -> None:
+        # Decoding happens on the worker, so a bad frame is reported like any other failure.
+        self.slot.put(f"Image {msg.width}x{msg.height} {msg.encoding}",
+                      lambda: image_from_raw(msg.encoding, msg.height, msg.width, msg.step, msg.data,
+                                             bool(msg.is_bigendian)))
+
+    def _on_compressed(self, msg: CompressedImage) -> None:
+        self.slot.put(f"CompressedImage {msg.format or '?'} {len(msg.data)} bytes",
+                      lambda: image_from_compressed(msg.data))
+
+    def _work(self) -> None:
+        while not rospy.is_shutdown():
+            item = self.slot.get()
+            if item is None:
+                return
+            self.process(*item)
+
+    def process(self, label: str, decode: Callable[[], Any]) -> Optional[GeneratedMap]:
+        """Decode, generate, write and publish; on any error log it, set the status, carry on."""
+        cfg = self.config
+        try:
+            image = decode()
+            result = generate_map(image, cfg.generator, cfg.output or None, debug_dir=cfg.debug_dir or None)
+        except Exception as exc:  # noqa: BLE001 - one bad picture must not kill the node
+            rospy.logerr("map_generator: %s: %s", label, exc)
+            self._status(f"error: {label}: {exc}")
+            return None
+        scaled = result.scaled
+        occ = OccupancyMap(data=scaled.grid, resolution=scaled.resolution, origin=scaled.origin)
+        self.map_pub.publish(occupancy_map_to_msg(occ, cfg.frame_id))
+        self.maps_made += 1
+        if not cfg.output:
+            rospy.logwarn_once("map_generator: ~output is empty, so no map files are written")
+        rospy.loginfo("map_generator: %s: %s (%.0f ms)", label, result.summary(), result.timings_ms["total"])
+        self._status(f"ok: {result.summary()}")
+        if cfg.once:
+            for sub in self.subscribers:
+                sub.unregister()
+            self.subscribers = []
+        return result
+
+    def _status(self, text: str) -> None:
+        self.status_pub.publish(String(data=text))
+
+    def shutdown(self) -> None:
+        self.slot.stop()
+
+
+def main() -> None:
+    """Start the node (see the module docstring for its interface)."""
+    rospy.init_node("map_generator")
+    try:
+        config = load_config()
+    except (ValueError, TypeError) as exc:
+        rospy.logfatal("map_generator: bad parameter: %s", exc)
+        raise SystemExit(2) from None
+    node = MapGeneratorNode(config)
+    rospy.on_shutdown(node.shutdown)
+    rospy.spin()
