@@ -148,11 +148,14 @@ def map_check_from_msg(msg: OccupancyGrid, refuse_occupied: bool) -> MapCheck:
     return grid_check(grid, msg.info.resolution, origin, refuse_occupied=refuse_occupied)
 
 
-def goal_message(goal: GoalSpec, frame_id: str) -> MoveBaseGoal:
-    """A MoveBaseGoal in ``frame_id`` with the goal's normalised yaw quaternion, stamped now."""
+def goal_message(goal: GoalSpec, frame_id: str, stamp: Optional[rospy.Time] = None) -> MoveBaseGoal:
+    """A MoveBaseGoal in ``frame_id`` with the goal's normalised yaw quaternion, stamped now.
+
+    A fresh stamp matters: move_base cancels at once a goal stamped older than its current one.
+    """
     msg = MoveBaseGoal()
     msg.target_pose.header.frame_id = frame_id
-    msg.target_pose.header.stamp = rospy.Time.now()
+    msg.target_pose.header.stamp = rospy.Time.now() if stamp is None else stamp
     msg.target_pose.pose.position.x, msg.target_pose.pose.position.y = goal.x, goal.y
     q = msg.target_pose.pose.orientation
     q.x, q.y, q.z, q.w = goal.quaternion()
