@@ -1,0 +1,323 @@
+"""TrajectoryPlannerROS-like local controller (base_local_planner, dwa: true) in numpy (ROS-free).
+
+Each cycle, as base_local_planner's TrajectoryPlanner does:
+
+1. The global plan is brought into the local costmap's frame, pruned behind the robot and cut at
+   the edge of the local window; its last point inside the window is the local goal.
+2. Two distance fields are built over the local costmap (MapGrid): cells to the nearest plan cell
+   and cells to the local goal, 4-connected through non-obstacle cells (scikit-image MCP);
+   unreachable cells cost ``impossible`` = the number of cells.
+3. Velocity samples inside the dynamic window (current velocity +- acceleration x sim_period,
+   inside [min_vel, max_vel], the forward speed also capped at distance-to-goal / sim_time) are
+   rolled out for ``sim_time``; a rollout whose footprint touches a lethal or unknown cell is
+   illegal, one crossing an unreachable cell is impossible; the rest cost
+   ``path_distance_bias * path_dist + goal_distance_bias * goal_dist + occdist_scale * max_cost``.
+4. In-place rotations are tried next (preferring the one that faces the goal), then a slow
+   escape backwards, as TrajectoryPlanner does.
+5. Within ``xy_goal_tolerance`` the robot stops with its acceleration limits, then turns in place
+   to the goal yaw; the goal is reached when the yaw is within ``yaw_goal_tolerance`` and the
+   robot has stopped (velocities below 0.01).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Optional, Tuple
+
+import numpy as np
+from skimage.graph import MCP
+
+from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION, Costmap
+from nimblenav.nav.geometry import Pose2D, shortest_angular_distance
+from nimblenav.nav.params import TrajectoryPlannerParams
+
+STOPPED_VEL = 1e-2  # base_local_planner's rot/trans stopped velocity
+
+
+@dataclass
+class ControlResult:
+    """One computeVelocityCommands outcome: the command, the rollout chosen, and the goal flag."""
+
+    ok: bool
+    vx: float = 0.0
+    vth: float = 0.0
+    trajectory: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    goal_reached: bool = False
+    reason: str = ""
+    local_plan: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+def _sign(v: float) -> float:
+    return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
+
+
+def transform_poses(tf: Pose2D, poses: np.ndarray) -> np.ndarray:
+    """Apply planar transform ``tf`` (child->parent) to (N, 3) poses."""
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    c, s = math.cos(tf[2]), math.sin(tf[2])
+    return np.column_stack((tf[0] + c * poses[:, 0] - s * poses[:, 1], tf[1] + s * poses[:, 0] + c * poses[:, 1],
+                            poses[:, 2] + tf[2]))
+
+
+class TrajectoryPlanner:
+    """The local planner: ``set_plan`` once per global plan, ``compute`` once per control cycle."""
+
+    def __init__(self, params: Optional[TrajectoryPlannerParams] = None) -> None:
+        self.params = params or TrajectoryPlannerParams()
+        self.global_plan = np.zeros((0, 3))
+        self.goal_reached = False
+        self.xy_latch = False
+        self.escaping = False
+        self.escape_origin: Optional[Pose2D] = None
+        self.stuck_left = self.stuck_right = False
+
+    def set_plan(self, plan: np.ndarray) -> bool:
+        """Take a new global plan (N, 3) in the global frame; clears the goal latch (setPlan)."""
+        plan = np.asarray(plan, dtype=float).reshape(-1, 3)
+        self.global_plan = plan.copy()
+        self.xy_latch = False
+        self.goal_reached = False
+        return True
+
+    def is_goal_reached(self) -> bool:
+        return self.goal_reached
+
+    # ------------------------------------------------------------------ plan handling
+    def _prune(self, robot_global: Pose2D) -> None:
+        """Drop the plan up to the point nearest the robot among the leading points (prunePlan)."""
+        plan = self.global_plan
+        if len(plan) < 2:
+            return
+        d2 = (plan[:, 0] - robot_global[0]) ** 2 + (plan[:, 1] - robot_global[1]) ** 2
+        near = np.nonzero(d2 < 1.0)[0]
+        if len(near) == 0:
+            return
+        # nearest point within the first run of points inside 1 m, so a path that loops back is kept
+        first = near[0]
+        run_end = first
+        while run_end + 1 < len(plan) and d2[run_end + 1] < 1.0:
+            run_end += 1
+        k = first + int(np.argmin(d2[first:run_end + 1]))
+        self.global_plan = plan[k:]
+
+    def _local_plan(self, costmap: Costmap, robot: Pose2D, to_local: Pose2D) -> np.ndarray:
+        """The pruned plan in the costmap frame, cut where it leaves the local window (transformGlobalPlan)."""
+        local = transform_poses(to_local, self.global_plan)
+        w_m, h_m = costmap.size_m
+        threshold = max(w_m, h_m) / 2.0
+        d = np.hypot(local[:, 0] - robot[0], local[:, 1] - robot[1])
+        outside = np.nonzero(d > threshold)[0]
+        end = outside[0] if len(outside) else len(local)
+        return local[:max(end, 1)]
+
+    # ------------------------------------------------------------------ distance fields
+    @staticmethod
+    def _distance_field(costmap: Costmap, seeds: np.ndarray) -> np.ndarray:
+        """4-connected distances (cells) from seed cells through non-obstacle cells; unreachable = inf."""
+        c = costmap.costs
+        blocked = (c == LETHAL_OBSTACLE) | (c == INSCRIBED_INFLATED_OBSTACLE) | (c == NO_INFORMATION)
+        grid = np.where(blocked, np.inf, 1.0)
+        seeds = [tuple(s) for s in seeds if not blocked[s[0], s[1]]]
+        if not seeds:
+            return np.full(c.shape, np.inf)
+        mcp = MCP(grid, fully_connected=False)
+        cum, _ = mcp.find_costs(seeds)
+        # MCP counts the seed cell's own cost of 1; MapGrid starts seeds at 0
+        return cum - 1.0
+
+    # ------------------------------------------------------------------ main entry
+    def compute(self, costmap: Costmap, robot: Pose2D, velocity: Tuple[float, float],
+                to_local: Pose2D = (0.0, 0.0, 0.0), robot_global: Optional[Pose2D] = None) -> ControlResult:
+        """One control cycle.
+
+        Args:
+            costmap: the local costmap (robot pose and rollouts are in its frame).
+            robot: robot pose ``(x, y, yaw)`` in the costmap frame.
+            velocity: current ``(vx, vth)`` from odometry.
+            to_local: transform from the plan's frame into the costmap frame.
+            robot_global: robot pose in the plan's frame (for pruning); derived from ``to_local`` if None.
+        """
+        p = self.params
+        if len(self.global_plan) == 0:
+            return ControlResult(ok=False, reason="The global plan is empty.")
+        if robot_global is None:
+            c, s = math.cos(-to_local[2]), math.sin(-to_local[2])
+            dx, dy = robot[0] - to_local[0], robot[1] - to_local[1]
+            robot_global = (c * dx - s * dy, s * dx + c * dy, robot[2] - to_local[2])
+        if p.prune_plan:
+            self._prune(robot_global)
+        plan = self._local_plan(costmap, robot, to_local)
+        goal = transform_poses(to_local, self.global_plan[-1:])[0]
+        vx, vth = velocity
+        dist_goal = math.hypot(goal[0] - robot[0], goal[1] - robot[1])
+
+        if self.xy_latch or dist_goal <= p.xy_goal_tolerance:
+            if p.latch_xy_goal_tolerance:
+                self.xy_latch = True
+            yaw_err = shortest_angular_distance(robot[2], goal[2])
+            stopped = abs(vx) <= STOPPED_VEL and abs(vth) <= STOPPED_VEL
+            if abs(yaw_err) <= p.yaw_goal_tolerance and stopped:
+                self.goal_reached = True
+                return ControlResult(ok=True, goal_reached=True, local_plan=plan)
+            if not stopped:
+                return self._stop_with_acc_limits(costmap, robot, vx, vth, plan)
+            return self._rotate_to_goal(costmap, robot, vth, goal[2], plan)
+
+        return self._best_trajectory(costmap, robot, vx, vth, plan, dist_goal)
+
+    # ------------------------------------------------------------------ behaviours
+    def _stop_with_acc_limits(self, costmap: Costmap, robot: Pose2D, vx: float, vth: float,
+                              plan: np.ndarray) -> ControlResult:
+        p = self.params
+        nvx = _sign(vx) * max(0.0, abs(vx) - p.acc_lim_x * p.sim_period)
+        nvth = _sign(vth) * max(0.0, abs(vth) - p.acc_lim_theta * p.sim_period)
+        traj = self._rollout(robot, np.array([nvx]), np.array([nvth]))[0]
+        if (costmap.footprint_cells_cost(traj) < 0).any():
+            return ControlResult(ok=False, reason="Cannot stop safely.", local_plan=plan)
+        return ControlResult(ok=True, vx=nvx, vth=nvth, trajectory=traj, local_plan=plan)
+
+    def _rotate_to_goal(self, costmap: Costmap, robot: Pose2D, vth: float, goal_yaw: float,
+                        plan: np.ndarray) -> ControlResult:
+        p = self.params
+        ang = shortest_angular_distance(robot[2], goal_yaw)
+        if ang > 0:
+            v = min(p.max_vel_theta, max(p.min_in_place_vel_theta, ang))
+        else:
+            v = max(p.min_vel_theta, min(-p.min_in_place_vel_theta, ang))
+        max_acc = abs(vth) + p.acc_lim_theta * p.sim_period
+        min_acc = abs(vth) - p.acc_lim_theta * p.sim_period
+        v = _sign(v) * min(max(abs(v), min_acc), max_acc)
+        v = _sign(v) * min(math.sqrt(2 * p.acc_lim_theta * abs(ang)), abs(v))
+        traj = self._rollout(robot, np.array([0.0]), np.array([v]))[0]
+        if (costmap.footprint_cells_cost(traj) < 0).any():
+            return ControlResult(ok=False, reason="Cannot rotate to the goal orientation in place.", local_plan=plan)
+        return ControlResult(ok=True, vx=0.0, vth=v, trajectory=traj, local_plan=plan)
+
+    def _rollout(self, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray) -> np.ndarray:
+        """(K, N, 3) poses of constant-velocity arcs over sim_time (first pose = the robot)."""
+        p = self.params
+        vmag = np.abs(vxs)
+        steps = np.maximum(vmag * p.sim_time / p.sim_granularity, np.abs(vths) * p.sim_time / p.angular_sim_granularity)
+        n = max(1, int(np.max(steps) + 0.5))
+        dt = p.sim_time / n
+        k = len(vxs)
+        th = robot[2] + np.outer(vths, np.arange(n)) * dt
+        x = np.empty((k, n))
+        y = np.empty((k, n))
+        x[:, 0], y[:, 0] = robot[0], robot[1]
+        if n > 1:
+            x[:, 1:] = robot[0] + np.cumsum(vxs[:, None] * np.cos(th[:, :-1]) * dt, axis=1)
+            y[:, 1:] = robot[1] + np.cumsum(vxs[:, None] * np.sin(th[:, :-1]) * dt, axis=1)
+        return np.stack((x, y, th), axis=2)
+
+    def _score(self, costmap: Costmap, trajs: np.ndarray, path_f: np.ndarray, goal_f: np.ndarray) -> np.ndarray:
+        """Costs of (K, N, 3) rollouts: -1 illegal, -2 impossible, else the weighted sum."""
+        p = self.params
+        k, n, _ = trajs.shape
+        flat = trajs.reshape(-1, 3)
+        fp = costmap.footprint_cells_cost(flat).reshape(k, n)
+        mx, my, inside = costmap.world_to_cells(flat[:, :2])
+        inside = inside.reshape(k, n)
+        mxc = np.clip(mx, 0, costmap.width - 1).reshape(k, n)
+        myc = np.clip(my, 0, costmap.height - 1).reshape(k, n)
+        illegal = (~inside | (fp < 0)).any(axis=1)
+        pd = path_f[myc, mxc]
+        gd = goal_f[myc, mxc]
+        impossible = (~np.isfinite(pd) | ~np.isfinite(gd)).any(axis=1)
+        occ = np.maximum(fp, costmap.costs[myc, mxc].astype(np.int32)).max(axis=1)
+        scale = costmap.resolution if p.meter_scoring else 1.0
+        with np.errstate(invalid="ignore"):
+            cost = (p.path_distance_bias * scale * pd[:, -1] + p.goal_distance_bias * scale * gd[:, -1]
+                    + p.occdist_scale * occ)
+        cost = np.where(impossible, -2.0, cost)
+        return np.where(illegal, -1.0, cost)
+
+    def _best_trajectory(self, costmap: Costmap, robot: Pose2D, vx: float, vth: float, plan: np.ndarray,
+                         dist_goal: float) -> ControlResult:
+        p = self.params
+        # MapGrid: distance fields from the plan cells and from the local goal
+        mx, my, inside = costmap.world_to_cells(plan[:, :2])
+        if not inside.any():
+            return ControlResult(ok=False, reason="The plan does not cross the local costmap.", local_plan=plan)
+        cells = np.unique(np.column_stack((my[inside], mx[inside])), axis=0)
+        path_f = self._distance_field(costmap, cells)
+        last = np.nonzero(inside)[0][-1]
+        goal_f = self._distance_field(costmap, np.array([[my[last], mx[last]]]))
+
+        if self.escaping and self.escape_origin is not None:
+            moved = math.hypot(robot[0] - self.escape_origin[0], robot[1] - self.escape_origin[1])
+            turned = abs(shortest_angular_distance(self.escape_origin[2], robot[2]))
+            if moved > p.escape_reset_dist or turned > p.escape_reset_theta:
+                self.escaping = False
+
+        best_cost, best = -1.0, None
+        if not self.escaping:
+            max_vx = min(p.max_vel_x, dist_goal / p.sim_time)
+            if p.dwa:
+                max_vx = max(min(max_vx, vx + p.acc_lim_x * p.sim_period), p.min_vel_x)
+                min_vx = max(p.min_vel_x, vx - p.acc_lim_x * p.sim_period)
+                max_vth = min(p.max_vel_theta, vth + p.acc_lim_theta * p.sim_period)
+                min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * p.sim_period)
+            else:
+                max_vx = max(min(max_vx, vx + p.acc_lim_x * p.sim_time), p.min_vel_x)
+                min_vx = max(p.min_vel_x, vx - p.acc_lim_x * p.sim_time)
+                max_vth = min(p.max_vel_theta, vth + p.acc_lim_theta * p.sim_time)
+                min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * p.sim_time)
+            min_vx = min(min_vx, max_vx)
+            vx_s = np.linspace(min_vx, max_vx, p.vx_samples) if p.vx_samples > 1 else np.array([min_vx])
+            vth_s = np.linspace(min_vth, max_vth, p.vtheta_samples) if p.vtheta_samples > 1 else np.array([min_vth])
+            # the straight rollout first, then the turning ones, for every speed (createTrajectories order)
+            vxs = np.repeat(vx_s, len(vth_s) + 1)
+            vths = np.tile(np.concatenate(([0.0], vth_s)), len(vx_s))
+            trajs = self._rollout(robot, vxs, vths)
+            costs = self._score(costmap, trajs, path_f, goal_f)
+            legal = np.nonzero(costs >= 0)[0]
+            if len(legal):
+                i = legal[np.argmin(costs[legal])]
+                best_cost, best = float(costs[i]), (float(vxs[i]), float(vths[i]), trajs[i])
+
+            # in-place rotations, preferring the one that ends facing the goal (heading_lookahead)
+            dvth = (max_vth - min_vth) / max(1, p.vtheta_samples - 1)
+            rot = np.array([min_vth + i * dvth for i in range(p.vtheta_samples)])
+            rot_lim = np.where(rot > 0, np.maximum(rot, p.min_in_place_vel_theta),
+                               np.minimum(rot, -p.min_in_place_vel_theta))
+            rtrajs = self._rollout(robot, np.zeros(len(rot)), rot_lim)
+            rcosts = self._score(costmap, rtrajs, path_f, goal_f)
+            heading_dist = math.inf
+            for i in range(len(rot)):
+                if rcosts[i] < 0 or not (rot[i] > dvth or rot[i] < -dvth):
+                    continue
+                if not (best is None or rcosts[i] <= best_cost):
+                    continue
+                ex, ey, eth = rtrajs[i, -1]
+                cell = costmap.world_to_map(ex + p.heading_lookahead * math.cos(eth),
+                                            ey + p.heading_lookahead * math.sin(eth))
+                if cell is None:
+                    continue
+                ahead = goal_f[cell[1], cell[0]]
+                allowed = (rot[i] < 0 and not self.stuck_left) or (rot[i] > 0 and not self.stuck_right)
+                if ahead < heading_dist and allowed:
+                    heading_dist = ahead
+                    best_cost, best = float(rcosts[i]), (0.0, float(rot_lim[i]), rtrajs[i])
+            if best is not None:
+                if best[0] > 0:
+                    self.stuck_left = self.stuck_right = False
+                elif best[1] < 0:
+                    self.stuck_right = True
+                elif best[1] > 0:
+                    self.stuck_left = True
+                return ControlResult(ok=True, vx=best[0], vth=best[1], trajectory=best[2], local_plan=plan)
+
+        # nothing legal: back up slowly. Deliberate difference: TrajectoryPlanner backs up even when
+        # the footprint would hit something (it turns cost -1 into 1); here an illegal escape is no
+        # valid control, so the robot never drives into an obstacle and move_base's
+        # controller_patience / recovery path takes over.
+        btraj = self._rollout(robot, np.array([p.escape_vel]), np.array([0.0]))
+        bcost = self._score(costmap, btraj, path_f, goal_f)[0]
+        if not self.escaping:
+            self.escaping = True
+            self.escape_origin = robot
+        if bcost < 0:
+            why = "the local goal is unreachable" if bcost == -2.0 else "every motion would collide"
+            return ControlResult(ok=False, reason=f"No valid trajectory: {why}.", local_plan=plan)
+        return ControlResult(ok=True, vx=p.escape_vel, vth=0.0, trajectory=btraj[0], local_plan=plan)

@@ -1,0 +1,416 @@
+"""costmap_2d in numpy: static layer, obstacle layer from scans, inflation, rolling window (ROS-free).
+
+Cost values and formulas are those of costmap_2d (Noetic):
+
+* ``FREE_SPACE`` 0, ``INSCRIBED_INFLATED_OBSTACLE`` 253, ``LETHAL_OBSTACLE`` 254, ``NO_INFORMATION`` 255.
+* Static layer (``StaticLayer::interpretValue``): the map value equal to ``unknown_cost_value`` is
+  255 if ``track_unknown_space`` else 0; a value ``>= lethal_cost_threshold`` is 254; otherwise 0
+  (trinary) or ``value / lethal_cost_threshold * 254``.
+* Inflation (``InflationLayer::computeCost``), seeded from lethal cells only, out to
+  ``ceil(inflation_radius / resolution)`` cells: 254 at distance 0, 253 within the inscribed radius,
+  else ``floor(252 * exp(-cost_scaling_factor * (d - inscribed)))``; merged with
+  ``max(old, new)`` except that an unknown (255) cell only takes inscribed-or-worse costs (or any
+  non-zero cost with ``inflate_unknown``).
+* Layers combine as the master grid does: static overwrites, the obstacle layer is max-merged.
+
+The distance transform is OpenCV's exact Euclidean one (``DIST_MASK_PRECISE``), so distances are
+between cell centres like costmap_2d's cached cost table. Updates recompute only the region that
+can have changed (the sensor window padded by the inflation radius), which keeps large maps cheap.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional, Sequence, Tuple
+
+import cv2
+import numpy as np
+
+from nimblenav.nav.geometry import Pose2D, transform_points
+from nimblenav.nav.params import CostmapParams
+
+FREE_SPACE = 0
+INSCRIBED_INFLATED_OBSTACLE = 253
+LETHAL_OBSTACLE = 254
+NO_INFORMATION = 255
+
+
+def static_layer_costs(data: np.ndarray, track_unknown_space: bool = True, unknown_cost_value: int = -1,
+                       lethal_cost_threshold: int = 100, trinary_costmap: bool = True) -> np.ndarray:
+    """Costs of an OccupancyGrid's data (int8 or int, row 0 = bottom) as the static layer reads them."""
+    values = np.asarray(data).astype(np.int64) & 0xFF  # the C++ reads each cell as unsigned char
+    unknown = np.uint8(unknown_cost_value & 0xFF)
+    lethal = lethal_cost_threshold
+    if trinary_costmap:
+        out = np.where(values >= lethal, LETHAL_OBSTACLE, FREE_SPACE).astype(np.uint8)
+    else:
+        scaled = np.floor(values / float(lethal) * LETHAL_OBSTACLE)
+        out = np.where(values >= lethal, LETHAL_OBSTACLE, scaled).astype(np.uint8)
+    out[values == unknown] = NO_INFORMATION if track_unknown_space else FREE_SPACE
+    return out
+
+
+def inflation_cost(distance_m: np.ndarray, inscribed_radius: float, cost_scaling_factor: float) -> np.ndarray:
+    """``InflationLayer::computeCost`` for distances in metres (no radius cut-off applied here)."""
+    d = np.asarray(distance_m, dtype=float)
+    decay = np.floor(252.0 * np.exp(-cost_scaling_factor * (d - inscribed_radius)))
+    cost = np.where(d <= inscribed_radius, INSCRIBED_INFLATED_OBSTACLE, decay)
+    cost = np.where(d == 0, LETHAL_OBSTACLE, cost)
+    return np.clip(cost, 0, LETHAL_OBSTACLE).astype(np.uint8)
+
+
+def inflate(base: np.ndarray, resolution: float, inscribed_radius: float, inflation_radius: float,
+            cost_scaling_factor: float, inflate_unknown: bool = False) -> np.ndarray:
+    """Inflate the lethal cells of ``base`` (uint8 costs) exactly as costmap_2d's inflation layer."""
+    base = np.asarray(base, dtype=np.uint8)
+    lethal = base == LETHAL_OBSTACLE
+    if not lethal.any():
+        return base.copy()
+    # distance in cells from each cell centre to the nearest lethal cell centre
+    dist = cv2.distanceTransform((~lethal).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    cell_radius = max(0.0, math.ceil(inflation_radius / resolution))
+    cost = inflation_cost(dist * resolution, inscribed_radius, cost_scaling_factor)
+    cost[dist > cell_radius] = 0
+    unknown = base == NO_INFORMATION
+    out = np.maximum(base, cost)
+    take = cost > FREE_SPACE if inflate_unknown else cost >= INSCRIBED_INFLATED_OBSTACLE
+    out[unknown] = np.where(take[unknown], cost[unknown], NO_INFORMATION)
+    return out
+
+
+_OCC_LUT = np.zeros(256, dtype=np.int8)
+_OCC_LUT[1:253] = 1 + (97 * (np.arange(1, 253) - 1)) // 251
+_OCC_LUT[INSCRIBED_INFLATED_OBSTACLE] = 99
+_OCC_LUT[LETHAL_OBSTACLE] = 100
+_OCC_LUT[NO_INFORMATION] = -1
+
+
+def to_occupancy(costs: np.ndarray) -> np.ndarray:
+    """Costmap2DPublisher's translation table: costs 0-255 to OccupancyGrid values (-1, 0-100)."""
+    return _OCC_LUT[np.asarray(costs, dtype=np.uint8)]
+
+
+@dataclass
+class Observation:
+    """One scan in the costmap's global frame: sensor origin and the end points of valid beams."""
+
+    origin: Tuple[float, float]
+    points: np.ndarray  # (N, 2)
+    stamp: float
+    marking: bool = True
+    clearing: bool = True
+    obstacle_range: float = 2.5
+    raytrace_range: float = 3.0
+
+
+def scan_to_points(ranges: Sequence[float], angle_min: float, angle_increment: float, range_min: float,
+                   range_max: float, sensor_pose: Pose2D, inf_is_valid: bool = False) -> Tuple[np.ndarray, np.ndarray]:
+    """Project a LaserScan into the parent frame of ``sensor_pose`` as laser_geometry does.
+
+    Returns ``(points, lengths)`` for beams with ``range_min <= r < range_max`` (others are dropped,
+    like projectLaser); with ``inf_is_valid`` an infinite reading becomes a point at range_max,
+    used for clearing only.
+    """
+    r = np.asarray(ranges, dtype=float)
+    angles = angle_min + angle_increment * np.arange(len(r))
+    if inf_is_valid:
+        r = np.where(np.isposinf(r), range_max - 1e-3, r)
+    keep = np.isfinite(r) & (r >= range_min) & (r < range_max)
+    r, angles = r[keep], angles[keep]
+    local = np.column_stack((r * np.cos(angles), r * np.sin(angles)))
+    return transform_points(sensor_pose, local), r
+
+
+class Costmap:
+    """A layered costmap: ``static`` + ``obstacles`` -> ``costs`` (inflated master grid).
+
+    Arrays are indexed ``[row, col]`` = ``[my, mx]`` with row 0 at ``origin_y`` (the bottom), like
+    an OccupancyGrid's data reshaped to (height, width).
+    """
+
+    def __init__(self, params: CostmapParams) -> None:
+        self.params = params
+        self.resolution = params.resolution
+        self.origin = (params.origin_x, params.origin_y)
+        w = max(1, int(round(params.width / params.resolution)))
+        h = max(1, int(round(params.height / params.resolution)))
+        self._alloc(w, h)
+        self.static: Optional[np.ndarray] = None
+        self.static_origin = (0.0, 0.0)
+        self.static_resolution = params.resolution
+        self.observations: list = []
+        self.footprint = np.asarray(params.padded_footprint, dtype=float)
+        self.inscribed_radius, self.circumscribed_radius = params.inscribed_radius, params.circumscribed_radius
+        self.last_update_robot: Optional[Pose2D] = None
+
+    # ------------------------------------------------------------------ geometry
+    def _alloc(self, width: int, height: int) -> None:
+        self.width, self.height = width, height
+        default = NO_INFORMATION if self.params.obstacle_track_unknown_space else FREE_SPACE
+        self.obstacles = np.full((height, width), default, dtype=np.uint8)
+        self.costs = np.full((height, width), default, dtype=np.uint8)
+
+    @property
+    def size_m(self) -> Tuple[float, float]:
+        return self.width * self.resolution, self.height * self.resolution
+
+    def world_to_map(self, x: float, y: float) -> Optional[Tuple[int, int]]:
+        """Cell ``(mx, my)`` holding world point ``(x, y)``, or None when it is off the grid."""
+        mx = int(math.floor((x - self.origin[0]) / self.resolution))
+        my = int(math.floor((y - self.origin[1]) / self.resolution))
+        if 0 <= mx < self.width and 0 <= my < self.height:
+            return mx, my
+        return None
+
+    def map_to_world(self, mx: float, my: float) -> Tuple[float, float]:
+        """World coordinates of the centre of cell ``(mx, my)``."""
+        return (self.origin[0] + (mx + 0.5) * self.resolution, self.origin[1] + (my + 0.5) * self.resolution)
+
+    def world_to_cells(self, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vectorised world_to_map: ``(mx, my, inside)`` for an (N, 2) array."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        mx = np.floor((xy[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
+        my = np.floor((xy[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        inside = (mx >= 0) & (mx < self.width) & (my >= 0) & (my < self.height)
+        return mx, my, inside
+
+    def cost_at(self, x: float, y: float) -> int:
+        """Master cost at a world point; off the grid reads as NO_INFORMATION."""
+        cell = self.world_to_map(x, y)
+        return NO_INFORMATION if cell is None else int(self.costs[cell[1], cell[0]])
+
+    # ------------------------------------------------------------------ layers
+    def set_static_map(self, data: np.ndarray, width: int, height: int, resolution: float,
+                       origin: Tuple[float, float]) -> None:
+        """Load an OccupancyGrid (row-major data) into the static layer.
+
+        A non-rolling costmap takes the map's size, resolution and origin (StaticLayer::incomingMap
+        -> resizeMap); a rolling one samples the map into its own window.
+        """
+        grid = np.asarray(data).reshape(height, width)
+        if resolution <= 0:
+            raise ValueError(f"map resolution must be > 0, got {resolution}")
+        p = self.params
+        self.static = static_layer_costs(grid, p.track_unknown_space, p.unknown_cost_value,
+                                         p.lethal_cost_threshold, p.trinary_costmap)
+        self.static_origin = (float(origin[0]), float(origin[1]))
+        self.static_resolution = float(resolution)
+        if not p.rolling_window:
+            self.resolution = float(resolution)
+            self.origin = self.static_origin
+            self._alloc(width, height)
+        self.update_full()
+
+    def _static_window(self, r0: int, r1: int, c0: int, c1: int) -> Optional[np.ndarray]:
+        """Static costs for master cells [r0:r1, c0:c1] (NO_INFORMATION outside the map)."""
+        if self.static is None:
+            return None
+        if not self.params.rolling_window:
+            return self.static[r0:r1, c0:c1]
+        ys = self.origin[1] + (np.arange(r0, r1) + 0.5) * self.resolution
+        xs = self.origin[0] + (np.arange(c0, c1) + 0.5) * self.resolution
+        rows = np.floor((ys - self.static_origin[1]) / self.static_resolution).astype(np.int64)
+        cols = np.floor((xs - self.static_origin[0]) / self.static_resolution).astype(np.int64)
+        sh, sw = self.static.shape
+        out = np.full((len(rows), len(cols)), NO_INFORMATION, dtype=np.uint8)
+        rv, cv = (rows >= 0) & (rows < sh), (cols >= 0) & (cols < sw)
+        out[np.ix_(rv, cv)] = self.static[np.ix_(rows[rv], cols[cv])]
+        return out
+
+    def add_observation(self, obs: Observation) -> None:
+        """Queue a scan for the next update (observation_persistence 0: only the latest is kept)."""
+        self.observations = [obs]
+
+    def update_origin(self, robot_x: float, robot_y: float) -> None:
+        """Re-centre a rolling window on the robot, keeping obstacle marks that stay inside."""
+        w_m, h_m = self.size_m
+        new_x, new_y = robot_x - w_m / 2.0, robot_y - h_m / 2.0
+        dx = int(math.floor((new_x - self.origin[0]) / self.resolution))
+        dy = int(math.floor((new_y - self.origin[1]) / self.resolution))
+        if dx == 0 and dy == 0:
+            return
+        default = NO_INFORMATION if self.params.obstacle_track_unknown_space else FREE_SPACE
+        moved = np.full_like(self.obstacles, default)
+        h, w = self.obstacles.shape
+        src_r0, src_c0 = max(0, dy), max(0, dx)
+        dst_r0, dst_c0 = max(0, -dy), max(0, -dx)
+        nr, nc = h - abs(dy), w - abs(dx)
+        if nr > 0 and nc > 0:
+            moved[dst_r0:dst_r0 + nr, dst_c0:dst_c0 + nc] = self.obstacles[src_r0:src_r0 + nr, src_c0:src_c0 + nc]
+        self.obstacles = moved
+        self.origin = (self.origin[0] + dx * self.resolution, self.origin[1] + dy * self.resolution)
+
+    def _raytrace(self, obs: Observation) -> None:
+        """Clear cells from the sensor origin to each end point (exclusive), up to raytrace_range."""
+        pts = np.asarray(obs.points, dtype=float).reshape(-1, 2)
+        if len(pts) == 0:
+            return
+        ox, oy = obs.origin
+        vec = pts - (ox, oy)
+        length = np.hypot(vec[:, 0], vec[:, 1])
+        length_clip = np.minimum(length, obs.raytrace_range)
+        step = self.resolution * 0.5
+        n = int(math.ceil(max(float(length_clip.max()), 0.0) / step)) + 1
+        t = np.arange(n) * step
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = np.where(length[:, None] > 0, vec / length[:, None], 0.0)
+        # stop one cell short of the end point so the hit itself is never cleared
+        valid = t[None, :] < (length_clip[:, None] - self.resolution * 0.5)
+        xs = ox + unit[:, 0:1] * t[None, :]
+        ys = oy + unit[:, 1:2] * t[None, :]
+        mx, my, inside = self.world_to_cells(np.column_stack((xs[valid], ys[valid])))
+        self.obstacles[my[inside], mx[inside]] = FREE_SPACE
+
+    def _mark(self, obs: Observation) -> None:
+        pts = np.asarray(obs.points, dtype=float).reshape(-1, 2)
+        if len(pts) == 0:
+            return
+        d = np.hypot(pts[:, 0] - obs.origin[0], pts[:, 1] - obs.origin[1])
+        mx, my, inside = self.world_to_cells(pts[d < obs.obstacle_range])
+        self.obstacles[my[inside], mx[inside]] = LETHAL_OBSTACLE
+
+    def _clear_footprint(self, robot: Pose2D) -> None:
+        """ObstacleLayer footprint clearing: the robot never sees itself as an obstacle."""
+        poly = transform_points(robot, self.footprint)
+        cells = np.column_stack(((poly[:, 0] - self.origin[0]) / self.resolution,
+                                 (poly[:, 1] - self.origin[1]) / self.resolution))
+        mask = np.zeros(self.obstacles.shape, dtype=np.uint8)
+        cv2.fillConvexPoly(mask, np.round(cells - 0.5).astype(np.int32), 1)
+        self.obstacles[mask.astype(bool)] = FREE_SPACE
+
+    def update(self, robot: Pose2D) -> None:
+        """One costmap update cycle (UpdateMap): move the window, apply observations, re-inflate.
+
+        ``robot`` is the robot pose in this costmap's global frame.
+        """
+        p = self.params
+        if p.rolling_window:
+            self.update_origin(robot[0], robot[1])
+        touched = []
+        if p.obstacle_layer:
+            for obs in self.observations:
+                if obs.clearing:
+                    self._raytrace(obs)
+                if obs.marking:
+                    self._mark(obs)
+                reach = max(obs.raytrace_range, obs.obstacle_range)
+                ox, oy = obs.origin
+                touched.append((ox - reach, oy - reach, ox + reach, oy + reach))
+            self._clear_footprint(robot)
+            r = self.circumscribed_radius
+            touched.append((robot[0] - r, robot[1] - r, robot[0] + r, robot[1] + r))
+        self.last_update_robot = robot
+        if p.rolling_window or not touched:
+            self.update_full()
+            return
+        x0 = min(b[0] for b in touched)
+        y0 = min(b[1] for b in touched)
+        x1 = max(b[2] for b in touched)
+        y1 = max(b[3] for b in touched)
+        self.update_region(x0, y0, x1, y1)
+
+    def update_full(self) -> None:
+        """Recompute the whole master grid from the layers."""
+        self._recompute(0, self.height, 0, self.width)
+
+    def update_region(self, x0: float, y0: float, x1: float, y1: float) -> None:
+        """Recompute the master grid inside a world-coordinate box (clipped to the grid)."""
+        c0 = max(0, int(math.floor((x0 - self.origin[0]) / self.resolution)))
+        r0 = max(0, int(math.floor((y0 - self.origin[1]) / self.resolution)))
+        c1 = min(self.width, int(math.ceil((x1 - self.origin[0]) / self.resolution)) + 1)
+        r1 = min(self.height, int(math.ceil((y1 - self.origin[1]) / self.resolution)) + 1)
+        if r0 < r1 and c0 < c1:
+            self._recompute(r0, r1, c0, c1)
+
+    def _base(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        """Layers combined, before inflation, for master cells [r0:r1, c0:c1]."""
+        static = self._static_window(r0, r1, c0, c1) if self.params.static_layer else None
+        obstacles = self.obstacles[r0:r1, c0:c1]
+        if static is None:
+            return obstacles.copy()
+        if not self.params.obstacle_layer:
+            return static.copy()
+        # updateWithMax: an unknown obstacle cell leaves the master alone; an unknown master takes the layer.
+        base = static.copy()
+        known = obstacles != NO_INFORMATION
+        take = known & ((base == NO_INFORMATION) | (base < obstacles))
+        base[take] = obstacles[take]
+        return base
+
+    def _recompute(self, r0: int, r1: int, c0: int, c1: int) -> None:
+        p = self.params
+        if not p.inflation_layer:
+            self.costs[r0:r1, c0:c1] = self._base(r0, r1, c0, c1)
+            return
+        pad = int(math.ceil(p.inflation_radius / self.resolution)) + 1
+        pr0, pc0 = max(0, r0 - pad), max(0, c0 - pad)
+        pr1, pc1 = min(self.height, r1 + pad), min(self.width, c1 + pad)
+        base = self._base(pr0, pr1, pc0, pc1)
+        out = inflate(base, self.resolution, self.inscribed_radius, p.inflation_radius,
+                      p.cost_scaling_factor, p.inflate_unknown)
+        self.costs[r0:r1, c0:c1] = out[r0 - pr0:r1 - pr0, c0 - pc0:c1 - pc0]
+
+    def reset_layers(self) -> None:
+        """Costmap2DROS::resetLayers: obstacle marks forgotten, static layer re-applied."""
+        default = NO_INFORMATION if self.params.obstacle_track_unknown_space else FREE_SPACE
+        self.obstacles[:] = default
+        self.observations = []
+        self.update_full()
+
+    def clear_outside(self, x: float, y: float, reset_distance: float) -> None:
+        """ClearCostmapRecovery: forget obstacle marks outside a square of side reset_distance at (x, y)."""
+        default = NO_INFORMATION if self.params.obstacle_track_unknown_space else FREE_SPACE
+        keep = self.obstacles.copy()
+        half = reset_distance / 2.0
+        c0 = int(math.floor((x - half - self.origin[0]) / self.resolution))
+        r0 = int(math.floor((y - half - self.origin[1]) / self.resolution))
+        c1 = int(math.floor((x + half - self.origin[0]) / self.resolution))
+        r1 = int(math.floor((y + half - self.origin[1]) / self.resolution))
+        self.obstacles[:] = default
+        rr0, cc0 = max(0, r0 + 1), max(0, c0 + 1)
+        rr1, cc1 = min(self.height, r1), min(self.width, c1)
+        if rr0 < rr1 and cc0 < cc1:
+            self.obstacles[rr0:rr1, cc0:cc1] = keep[rr0:rr1, cc0:cc1]
+        self.update_full()
+
+    def footprint_cells_cost(self, poses: np.ndarray, spacing: Optional[float] = None) -> np.ndarray:
+        """Worst cost under the footprint outline at each of (N, 3) poses; -1 where the pose is illegal.
+
+        base_local_planner's CostmapModel::footprintCost: a polygon footprint is illegal when its
+        outline touches a lethal or unknown cell (or the centre is off the map); a footprint of
+        fewer than 3 points is a circle and is illegal on inscribed, lethal or unknown cells.
+        """
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        outline = self._outline(spacing)
+        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+        px = poses[:, 0:1] + c * outline[None, :, 0] - s * outline[None, :, 1]
+        py = poses[:, 1:2] + s * outline[None, :, 0] + c * outline[None, :, 1]
+        mx, my, inside = self.world_to_cells(np.column_stack((px.ravel(), py.ravel())))
+        cost = np.full(mx.shape, NO_INFORMATION, dtype=np.int32)
+        cost[inside] = self.costs[my[inside], mx[inside]]
+        cost = cost.reshape(px.shape)
+        worst = cost.max(axis=1)
+        cmx, cmy, cin = self.world_to_cells(poses[:, :2])
+        centre = np.full(len(poses), NO_INFORMATION, dtype=np.int32)
+        centre[cin] = self.costs[cmy[cin], cmx[cin]]
+        if len(self.footprint) >= 3:
+            bad = (cost == LETHAL_OBSTACLE).any(axis=1) | (cost == NO_INFORMATION).any(axis=1) | ~cin
+            # a legal footprint scores the worst outline cell (footprintCost) or its centre cell
+            result = np.where(bad, -1, np.maximum(worst, centre))
+        else:
+            bad = centre >= INSCRIBED_INFLATED_OBSTACLE
+            result = np.where(bad, -1, centre)
+        return result.astype(np.int32)
+
+    def _outline(self, spacing: Optional[float]) -> np.ndarray:
+        fp = self.footprint if len(self.footprint) >= 3 else np.zeros((1, 2))
+        if len(fp) < 3:
+            return fp
+        spacing = spacing or self.resolution * 0.5
+        pts = []
+        for i in range(len(fp)):
+            a, b = fp[i], fp[(i + 1) % len(fp)]
+            n = max(1, int(math.ceil(np.hypot(*(b - a)) / spacing)))
+            t = np.arange(n)[:, None] / n
+            pts.append(a + t * (b - a))
+        return np.vstack(pts)

@@ -1,0 +1,288 @@
+"""navfn-like global planner on scikit-image's MCP_Geometric (ROS-free).
+
+Costs follow navfn (navfn.h / navfn.cpp ``setCostmap``): a costmap value ``v < 253`` becomes
+``COST_NEUTRAL + COST_FACTOR * v`` = ``50 + 0.8 v`` (truncated), 253 and 254 are impassable, and
+255 (unknown) costs 253 when ``allow_unknown`` else is impassable. ``MCP_Geometric`` runs Dijkstra
+on the 8-connected grid with edge cost = mean of the two cell costs x step length (1 or sqrt 2),
+so the plan is the least-cost 8-connected path; it is then shortened by line-of-sight pulls that
+never raise the path's cost (navfn's gradient descent gives the same kind of smooth path), and
+resampled every cell like navfn's output.
+
+``coarse_factor > 1`` first plans on a grid ``coarse_factor`` times coarser, then searches the
+fine grid only inside a corridor around that coarse path, falling back to the full search when
+the corridor holds no path: a plan is still found whenever one exists, and it is optimal within
+the corridor. This is what makes 384x384 plans take milliseconds.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import List, Optional, Tuple
+
+import cv2
+import numpy as np
+from skimage.graph import MCP_Geometric
+
+from nimblenav.nav.costmap import FREE_SPACE, INSCRIBED_INFLATED_OBSTACLE, NO_INFORMATION, Costmap
+from nimblenav.nav.params import NavfnParams
+
+COST_NEUTRAL = 50
+COST_FACTOR = 0.8
+COST_UNKNOWN_NAVFN = 253  # navfn's COST_OBS - 1
+
+
+def navfn_cost_grid(costs: np.ndarray, allow_unknown: bool = True) -> np.ndarray:
+    """navfn's per-cell traversal cost (float, ``inf`` = impassable) from costmap values."""
+    c = np.asarray(costs, dtype=np.uint8)
+    out = np.floor(COST_NEUTRAL + COST_FACTOR * c.astype(np.float64))
+    out[c >= INSCRIBED_INFLATED_OBSTACLE] = np.inf
+    if allow_unknown:
+        out[c == NO_INFORMATION] = COST_UNKNOWN_NAVFN
+    return out
+
+
+def path_cost(cost_grid: np.ndarray, cells: np.ndarray) -> float:
+    """Cost of an 8-connected cell path under MCP_Geometric's metric (mean cost x step length)."""
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    if len(cells) < 2:
+        return 0.0
+    c = cost_grid[cells[:, 0], cells[:, 1]]
+    step = np.hypot(*np.diff(cells, axis=0).T)
+    return float(np.sum(0.5 * (c[:-1] + c[1:]) * step))
+
+
+def _mcp(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int]) -> Optional[np.ndarray]:
+    """Least-cost 8-connected path start -> goal as (N, 2) [row, col] cells, or None."""
+    if not (np.isfinite(cost_grid[start]) and np.isfinite(cost_grid[goal])):
+        return None
+    mcp = MCP_Geometric(cost_grid, fully_connected=True)
+    # Propagate from the goal as navfn does, stopping as soon as the start is settled.
+    cum, _ = mcp.find_costs([goal], [start], find_all_ends=False)
+    if not np.isfinite(cum[start]):
+        return None
+    # traceback runs from the seed (the goal) to the start: flip it to start -> goal
+    return np.asarray(mcp.traceback(start), dtype=np.int64)[::-1].copy()
+
+
+def _coarse_corridor(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int],
+                     factor: int, margin: int) -> Optional[np.ndarray]:
+    """Boolean fine-grid mask around a path found on a grid ``factor`` times coarser."""
+    h, w = cost_grid.shape
+    hc, wc = -(-h // factor), -(-w // factor)
+    padded = np.full((hc * factor, wc * factor), np.inf)
+    padded[:h, :w] = cost_grid
+    blocks = padded.reshape(hc, factor, wc, factor).swapaxes(1, 2).reshape(hc, wc, factor * factor)
+    finite = np.isfinite(blocks)
+    nfree = finite.sum(axis=2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(finite, blocks, 0.0).sum(axis=2) / nfree
+        # a partly blocked block is dearer, so coarse paths prefer open blocks; a full one is a wall
+        coarse = np.where(nfree > 0, mean * (factor * factor) / np.maximum(nfree, 1), np.inf)
+    cs, cg = (start[0] // factor, start[1] // factor), (goal[0] // factor, goal[1] // factor)
+    coarse[cs] = min(coarse[cs], cost_grid[start]) if np.isfinite(coarse[cs]) else cost_grid[start]
+    coarse[cg] = min(coarse[cg], cost_grid[goal]) if np.isfinite(coarse[cg]) else cost_grid[goal]
+    cpath = _mcp(coarse, cs, cg)
+    if cpath is None:
+        return None
+    cmask = np.zeros((hc, wc), dtype=bool)
+    cmask[cpath[:, 0], cpath[:, 1]] = True
+    if margin > 0:
+        cmask = cv2.dilate(cmask.astype(np.uint8), np.ones((2 * margin + 1, 2 * margin + 1), np.uint8)) > 0
+    return np.repeat(np.repeat(cmask, factor, axis=0), factor, axis=1)[:h, :w]
+
+
+def plan_cells(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int],
+               coarse_factor: int = 0, corridor_margin: int = 1) -> Optional[np.ndarray]:
+    """Least-cost cell path (rows, cols) from ``start`` to ``goal`` on a navfn cost grid, or None."""
+    if coarse_factor and coarse_factor > 1 and min(cost_grid.shape) >= 8 * coarse_factor:
+        mask = _coarse_corridor(cost_grid, start, goal, coarse_factor, corridor_margin)
+        if mask is not None:
+            rows, cols = np.nonzero(mask)
+            r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+            sub = np.where(mask[r0:r1, c0:c1], cost_grid[r0:r1, c0:c1], np.inf)
+            path = _mcp(sub, (start[0] - r0, start[1] - c0), (goal[0] - r0, goal[1] - c0))
+            if path is not None:
+                return path + (r0, c0)
+    return _mcp(cost_grid, start, goal)
+
+
+def _line_cells(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    n = int(math.ceil(2 * max(abs(b[0] - a[0]), abs(b[1] - a[1])))) + 1
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    return np.round(a + t * (b - a)).astype(np.int64)
+
+
+def _line_cost(cost_grid: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    cells = _line_cells(a, b)
+    c = cost_grid[cells[:, 0], cells[:, 1]]
+    if not np.all(np.isfinite(c)):
+        return math.inf
+    return float(np.mean(c) * math.hypot(b[0] - a[0], b[1] - a[1]))
+
+
+def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """Pull the 8-connected path taut: replace stretches by straight lines that cost no more."""
+    cells = np.asarray(cells, dtype=np.int64)
+    n = len(cells)
+    if n <= 2:
+        return cells.astype(float)
+    c = cost_grid[cells[:, 0], cells[:, 1]]
+    step = np.hypot(*np.diff(cells, axis=0).T)
+    cum = np.concatenate(([0.0], np.cumsum(0.5 * (c[:-1] + c[1:]) * step)))
+    out = [cells[0]]
+    i = 0
+    while i < n - 1:
+        # gallop outwards, then bisect, for the farthest j whose straight line is no dearer
+        lo, hi = i + 1, i + 1
+        k = 1
+        while True:
+            j = min(n - 1, i + k * 2)
+            if _line_cost(cost_grid, cells[i], cells[j]) <= (cum[j] - cum[i]) * (1 + 1e-9):
+                lo = j
+                if j == n - 1:
+                    break
+                k *= 2
+            else:
+                hi = j
+                break
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if _line_cost(cost_grid, cells[i], cells[mid]) <= (cum[mid] - cum[i]) * (1 + 1e-9):
+                lo = mid
+            else:
+                hi = mid
+        out.append(cells[lo])
+        i = lo
+    return np.asarray(out, dtype=float)
+
+
+def resample(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Points every ``spacing`` along a polyline, end points kept."""
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 2:
+        return pts
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    s = np.concatenate(([0.0], np.cumsum(seg)))
+    if s[-1] == 0:
+        return pts[:1]
+    n = max(2, int(math.ceil(s[-1] / spacing)) + 1)
+    t = np.linspace(0.0, s[-1], n)
+    return np.column_stack((np.interp(t, s, pts[:, 0]), np.interp(t, s, pts[:, 1])))
+
+
+@dataclass
+class PlanResult:
+    """A plan as (N, 3) world poses ``x, y, yaw`` (start first, goal last), or why there is none."""
+
+    poses: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    reason: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return len(self.poses) > 0
+
+
+class NavfnPlanner:
+    """``navfn/NavfnROS`` stand-in: ``make_plan(costmap, start, goal)`` with navfn's checks and texts."""
+
+    def __init__(self, params: Optional[NavfnParams] = None, coarse_factor: int = 4, smooth: bool = True) -> None:
+        self.params = params or NavfnParams()
+        self.coarse_factor = coarse_factor
+        self.smooth = smooth
+
+    def make_plan(self, costmap: Costmap, start: Tuple[float, float, float], goal: Tuple[float, float, float],
+                  costs: Optional[np.ndarray] = None) -> PlanResult:
+        """Plan from ``start`` to ``goal`` (world poses in the costmap frame) on ``costs`` (default: the master)."""
+        grid = costmap.costs if costs is None else costs
+        s = costmap.world_to_map(start[0], start[1])
+        if s is None:
+            return PlanResult(reason="The robot's start position is off the global costmap. Planning will always "
+                                     "fail, are you sure the robot has been properly localized?")
+        g = costmap.world_to_map(goal[0], goal[1])
+        if g is None:
+            return PlanResult(reason="The goal sent to the navfn planner is off the global costmap. Planning will "
+                                     "always fail to this goal.")
+        goal_cost = int(grid[g[1], g[0]])
+        if goal_cost == NO_INFORMATION:
+            # Deliberate: real navfn with allow_unknown would plan into unknown space; a goal there
+            # is almost always a mistake on an overhead map, so it fails (and move_base aborts).
+            return PlanResult(reason=f"The goal ({goal[0]:.2f}, {goal[1]:.2f}) is in unknown space.")
+        if goal_cost >= INSCRIBED_INFLATED_OBSTACLE:
+            return PlanResult(reason=f"The goal ({goal[0]:.2f}, {goal[1]:.2f}) is in an occupied cell "
+                                     f"(cost {goal_cost}).")
+        cost_grid = navfn_cost_grid(grid, self.params.allow_unknown)
+        # clearRobotCell: the robot's own cell is free whatever the sensors say.
+        cost_grid[s[1], s[0]] = COST_NEUTRAL + COST_FACTOR * FREE_SPACE
+        cells = plan_cells(cost_grid, (s[1], s[0]), (g[1], g[0]), self.coarse_factor)
+        if cells is None:
+            return PlanResult(reason=f"No path found from ({start[0]:.2f}, {start[1]:.2f}) to "
+                                     f"({goal[0]:.2f}, {goal[1]:.2f}).")
+        pts = smooth_cells(cost_grid, cells) if self.smooth else cells.astype(float)
+        pts = resample(pts, 1.0)  # one point per cell, like navfn's path
+        res = costmap.resolution
+        xy = np.column_stack((costmap.origin[0] + (pts[:, 1] + 0.5) * res, costmap.origin[1] + (pts[:, 0] + 0.5) * res))
+        xy[0] = start[:2]
+        xy[-1] = goal[:2]
+        return PlanResult(poses=poses_along(xy, goal[2]))
+
+
+def poses_along(xy: np.ndarray, goal_yaw: float) -> np.ndarray:
+    """(N, 3) poses along a polyline, each facing the next point, the last one with the goal's yaw."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    yaw = np.empty(len(xy))
+    if len(xy) > 1:
+        d = np.diff(xy, axis=0)
+        yaw[:-1] = np.arctan2(d[:, 1], d[:, 0])
+    yaw[-1] = goal_yaw
+    return np.column_stack((xy, yaw))
+
+
+def tolerance_candidates(goal_x: float, goal_y: float, tolerance: float,
+                         resolution: float) -> List[Tuple[float, float]]:
+    """The goal positions move_base's ``make_plan`` service tries, in its order (exact goal first).
+
+    Square rings of step ``3 * resolution`` (or ``tolerance`` if smaller) out to ``tolerance``, as
+    in MoveBase::planService.
+    """
+    out = [(goal_x, goal_y)]
+    inc = resolution * 3.0
+    if 0.0 < tolerance < inc:
+        inc = tolerance
+    max_offset = inc
+    while max_offset <= tolerance + 1e-9 and inc > 0:
+        y_off = 0.0
+        while y_off <= max_offset + 1e-9:
+            x_off = 0.0
+            while x_off <= max_offset + 1e-9:
+                if not (x_off < max_offset - 1e-9 and y_off < max_offset - 1e-9):
+                    for y_mult in (-1.0, 1.0):
+                        if y_off < 1e-9 and y_mult < 0:
+                            continue
+                        for x_mult in (-1.0, 1.0):
+                            if x_off < 1e-9 and x_mult < 0:
+                                continue
+                            out.append((goal_x + x_off * x_mult, goal_y + y_off * y_mult))
+                x_off += inc
+            y_off += inc
+        max_offset += inc
+    return out
+
+
+def make_plan_with_tolerance(planner: NavfnPlanner, costmap: Costmap, start: Tuple[float, float, float],
+                             goal: Tuple[float, float, float], tolerance: float,
+                             add_unreachable_goal: bool = True, costs: Optional[np.ndarray] = None) -> PlanResult:
+    """MoveBase::planService's search: the exact goal, then nearby goals within ``tolerance``.
+
+    When a nearby goal is used and ``add_unreachable_goal`` is set, the original goal is appended
+    to the plan, as move_base does, in case the local planner can get there.
+    """
+    first: Optional[PlanResult] = None
+    for i, (x, y) in enumerate(tolerance_candidates(goal[0], goal[1], tolerance, costmap.resolution)):
+        result = planner.make_plan(costmap, start, (x, y, goal[2]), costs)
+        if first is None:
+            first = result
+        if result.ok:
+            if i > 0 and add_unreachable_goal:
+                result.poses = np.vstack((result.poses, np.asarray(goal, dtype=float)[None, :]))
+            return result
+    return first if first is not None else PlanResult(reason="no candidate goal")
