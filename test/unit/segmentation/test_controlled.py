@@ -175,3 +175,20 @@ def test_bad_params(kwargs, match) -> None:
         ControlledParams(**kwargs)
     with pytest.raises(TypeError, match="ControlledParams"):
         run_pipeline(np.zeros((60, 60, 3), np.uint8), params={"blur_ksize": 5})
+
+
+def test_cli_writes_every_figure(tmp_path) -> None:
+    from nimblenav.segmentation.controlled_cli import main
+
+    s = make_arena_scene(640, 384, seed=4)
+    frame = tmp_path / "frame.png"
+    cv2.imwrite(str(frame), s.image)
+    out = tmp_path / "figs"
+    assert main([str(frame), "--out", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["01_input.png", "02_dilation_gaussian.png", "03_abs_difference.png", "04_first_step.png",
+                     "05_histogram.png", "06_otsu.png", "07_contour_roi.png", "08_binary_map.png",
+                     "summary.json"]
+    binary = cv2.imread(str(out / "08_binary_map.png"), cv2.IMREAD_GRAYSCALE)
+    assert agreement(binary > 0, s.free)[1] >= 0.9
+    assert main([str(tmp_path / "missing.png"), "--out", str(out)]) == 2
