@@ -13,11 +13,9 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavutil  # noqa: E402  (must follow the environment variable)
 
-DIALECT = "ardupilotmega"
-
 if getattr(mavutil.mavlink, "WIRE_PROTOCOL_VERSION", "1.0") != "2.0":
-    mavutil.set_dialect(DIALECT)
+    mavutil.set_dialect(mavutil.current_dialect)  # the same dialect (ArduPilot's included), as MAVLink 2
 
 mavlink = mavutil.mavlink
 
-__all__ = ["DIALECT", "mavlink", "mavutil"]
+__all__ = ["mavlink", "mavutil"]

@@ -37,7 +37,14 @@ def port() -> int:
 
 @pytest.fixture
 def vehicle(port: int) -> Iterator[FakeVehicle]:
-    fake = FakeVehicle(f"udpout:127.0.0.1:{port}", heartbeat_hz=HEARTBEAT_HZ).start()
+    # Fast climbs and flights keep each take-off to a fraction of a second.
+    fake = FakeVehicle(
+        f"udpout:127.0.0.1:{port}",
+        heartbeat_hz=HEARTBEAT_HZ,
+        climb_rate_mps=50.0,
+        descent_rate_mps=50.0,
+        speed_mps=50.0,
+    ).start()
     yield fake
     fake.stop()
 
