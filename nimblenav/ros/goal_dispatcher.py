@@ -251,18 +251,31 @@ class GoalDispatcher:
 
     # --------------------------------------------------------------------- start
     def wait_for_servers(self) -> List[str]:
-        """Wait (together, up to ~server_wait_s) for every move_base; returns the agents that came up."""
-        deadline = time.monotonic() + self.cfg.server_wait_s
+        """Wait for every move_base at once, up to ~server_wait_s of wall time; returns those up.
+
+        Each wait runs in its own daemon thread, joined against a wall-clock deadline: under sim
+        time, actionlib's own timeout never expires while /clock has not started.
+        """
         up: List[str] = []
+
+        def wait(name: str) -> None:
+            if self.agents[name].client.wait_for_server(rospy.Duration(self.cfg.server_wait_s)):
+                up.append(name)  # list.append is atomic
+
+        threads = [threading.Thread(target=wait, args=(n,), daemon=True) for n in self.agents]
+        for thread in threads:
+            thread.start()
+        deadline = time.monotonic() + self.cfg.server_wait_s
+        for thread in threads:
+            thread.join(max(0.0, deadline - time.monotonic()))
+        ready = [n for n in self.agents if n in up]
         for name, agent in self.agents.items():
-            left = max(0.1, deadline - time.monotonic())
-            if agent.client.wait_for_server(rospy.Duration(left)):
-                up.append(name)
+            if name in ready:
                 agent.last_status = rospy.get_time()
             else:
                 rospy.logerr("%s: no move_base action server at %s within %.0f s: dropped",
                              name, agent.client.action_client.ns, self.cfg.server_wait_s)
-        return up
+        return ready
 
     # --------------------------------------------------------------------- actionlib callbacks
     def _done_cb(self, name: str, token: int):
@@ -359,7 +372,10 @@ class GoalDispatcher:
                 rate.sleep()
             except rospy.ROSInterruptException:
                 break
-        if rospy.is_shutdown() and not self.scheduler.done:
+        if not self.scheduler.done:  # interrupted: the shutdown hook has cancelled the goals
+            with self.lock:
+                self.scheduler.stop("dispatcher shut down")
+            self.finish()
             return EXIT_FAILED
         self.finish()
         if not up:
@@ -371,8 +387,9 @@ class GoalDispatcher:
         summary = self.scheduler.summary()
         for line in summary_lines(summary):
             (rospy.loginfo if summary["succeeded"] else rospy.logwarn)(line)
-        self._publish_snapshot()
-        self.summary_pub.publish(String(data=json.dumps(summary)))
+        if not rospy.is_shutdown():
+            self._publish_snapshot()
+            self.summary_pub.publish(String(data=json.dumps(summary)))
         if self.cfg.summary_file:
             try:
                 write_summary(summary, self.cfg.summary_file)

@@ -18,12 +18,9 @@ import yaml
 SCRIPT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "scripts", "goal_dispatcher")
 
 
-def run_dispatcher(mission: Any, params: Dict[str, Any], timeout_s: float = 60.0,
-                   name: str = "goal_dispatcher") -> Tuple[int, str, Optional[Dict[str, Any]]]:
-    """Run the dispatcher on ``mission`` (a dict, written to a temp YAML file) with ``params``.
-
-    Returns (exit code, combined stdout+stderr, parsed JSON summary or None).
-    """
+def start_dispatcher(mission: Any, params: Dict[str, Any],
+                     name: str = "goal_dispatcher") -> Tuple[subprocess.Popen, str]:
+    """Start the dispatcher on ``mission`` with ``params``; returns the process and its summary path."""
     tmp = tempfile.mkdtemp(prefix="dispatcher_test_")
     mission_path = os.path.join(tmp, "mission.yaml")
     with open(mission_path, "w", encoding="utf-8") as handle:
@@ -34,16 +31,35 @@ def run_dispatcher(mission: Any, params: Dict[str, Any], timeout_s: float = 60.0
     summary_path = os.path.join(tmp, "summary.json")
     for key, value in dict(params, mission=mission_path, summary_file=summary_path).items():
         rospy.set_param(f"/{name}/{key}", value)
-    proc = subprocess.run([sys.executable, SCRIPT, f"__name:={name}"], stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, timeout=timeout_s, check=False,
-                          text=True)
+    proc = subprocess.Popen([sys.executable, SCRIPT, f"__name:={name}"], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    return proc, summary_path
+
+
+def read_summary(path: str) -> Optional[Dict[str, Any]]:
+    """The JSON summary at ``path``, or None if the dispatcher wrote none."""
+    if not os.path.exists(path):
+        return None
+    with open(path, encoding="utf-8") as handle:
+        return json.load(handle)
+
+
+def run_dispatcher(mission: Any, params: Dict[str, Any], timeout_s: float = 60.0,
+                   name: str = "goal_dispatcher") -> Tuple[int, str, Optional[Dict[str, Any]]]:
+    """Run the dispatcher on ``mission`` (a dict, written to a temp YAML file) with ``params``.
+
+    Returns (exit code, combined stdout+stderr, parsed JSON summary or None).
+    """
+    proc, summary_path = start_dispatcher(mission, params, name)
+    try:
+        log, _ = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        log, _ = proc.communicate()
+        log += f"\n[test] dispatcher killed after {timeout_s:g} s"
     if os.environ.get("DISPATCHER_TEST_LOG"):  # debugging aid: show the dispatcher's log
-        sys.stderr.write(proc.stdout)
-    summary = None
-    if os.path.exists(summary_path):
-        with open(summary_path, encoding="utf-8") as handle:
-            summary = json.load(handle)
-    return proc.returncode, proc.stdout, summary
+        sys.stderr.write(log)
+    return proc.returncode, log, read_summary(summary_path)
 
 
 def goals_by_id(summary: Dict[str, Any]) -> Dict[str, Dict[str, Any]]:

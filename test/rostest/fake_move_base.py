@@ -4,8 +4,8 @@
 Run it in a robot's namespace, named move_base_node. It offers the real interface the dispatcher
 uses: the action ``move_base`` (MoveBaseAction, feedback ``base_position``), the service
 ``~make_plan`` (nav_msgs/GetPlan, a straight line; empty when the goal is in an obstacle). The
-robot is a point that drives straight to the goal at ``~speed``; ``fake_pose`` (PoseStamped) and
-``goals_received`` (Int32), both latched, let the test see what it did.
+robot is a point that drives straight to the goal at ``~speed``; ``fake_pose`` (PoseStamped),
+``goals_received`` and ``goals_cancelled`` (Int32), all latched, let the test see what it did.
 
 Private parameters:
     ~start ([x, y], [0, 0]), ~speed (m/s, 1.0), ~frame_id ("map")
@@ -41,10 +41,13 @@ class FakeMoveBase:
         self.hang = bool(rospy.get_param("~hang", False))
         self.die_after = float(rospy.get_param("~die_after_s", 0.0))
         self.count = 0
+        self.cancelled = 0
         self.lock = threading.Lock()
         self.pose_pub = rospy.Publisher("fake_pose", PoseStamped, queue_size=1, latch=True)
         self.count_pub = rospy.Publisher("goals_received", Int32, queue_size=1, latch=True)
         self.count_pub.publish(Int32(0))
+        self.cancel_pub = rospy.Publisher("goals_cancelled", Int32, queue_size=1, latch=True)
+        self.cancel_pub.publish(Int32(0))
         self.publish_pose()
         rospy.Service("~make_plan", GetPlan, self.make_plan)
         self.server = actionlib.SimpleActionServer("move_base", MoveBaseAction, self.execute, auto_start=False)
@@ -98,6 +101,8 @@ class FakeMoveBase:
         started = rospy.get_time()
         while not rospy.is_shutdown():
             if self.server.is_preempt_requested():
+                self.cancelled += 1
+                self.cancel_pub.publish(Int32(self.cancelled))
                 self.server.set_preempted(text="canceled")
                 return
             if self.blocked(gx, gy) and rospy.get_time() - started >= self.abort_delay:
