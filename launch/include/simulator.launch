@@ -8,14 +8,14 @@
      tf <ns>/odom -> <ns>/base_footprint and subscribes <ns>/cmd_vel. -->
 <launch>
   <arg name="sim" default="lite" doc="lite | stage | none"/>
-  <arg name="map" doc="map_server YAML (the lite simulator ray-casts against it)"/>
+  <arg name="map" doc="map_server YAML (documentation: the lite simulator reads the served /map)"/>
   <arg name="robots" doc="YAML list of {name, x, y, yaw}: the robots and their initial poses"/>
   <arg name="stage_world" default="" doc="stage .world file (sim:=stage)"/>
   <arg name="stage_gui" default="false"/>
 
   <node if="$(eval sim == 'lite')" pkg="nimblenav" type="simulator" name="simulator">
+    <!-- its world is the served /map (latched) or /static_map: the map every robot shares -->
     <rosparam param="robots" subst_value="true">$(arg robots)</rosparam>
-    <param name="map_file" value="$(arg map)"/>
   </node>
 
   <node if="$(eval sim == 'stage')" pkg="stage_ros" type="stageros" name="stageros"
