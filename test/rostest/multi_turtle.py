@@ -94,7 +94,7 @@ class MultiTurtle(unittest.TestCase):
         script = os.path.join(rospkg.RosPack().get_path(PKG), "scripts", "set_initial_pose")
         done = subprocess.run([sys.executable, script, "turtle_0", *map(str, target), "--confirm",
                                "--timeout", "20"], timeout=40, check=False,
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, universal_newlines=True)
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.assertEqual(done.returncode, 0, done.stdout)
 
         est = self.estimates["turtle_0"].pose.pose
