@@ -28,8 +28,8 @@ _LOG = logging.getLogger(__name__)
 #: ``cost(agent, goal)``: the planned path length in metres, or None when no plan was found.
 CostFn = Callable[[str, GoalSpec], Optional[float]]
 
-#: Cost of a pair with no plan: such a goal is taken only when nothing plannable is left, and then
-#: move_base itself reports why it cannot be reached (ABORTED with its text).
+#: Cost of a pair with no plan: such a goal waits while an agent that might plan it is busy, and is
+#: taken only when nothing plannable is left; move_base then reports why it cannot be reached.
 UNPLANNABLE_COST = 1.0e6
 #: Added to the estimate of pairs not planned because they ranked below ``plan_candidates``.
 UNRANKED_COST = 1.0e3
@@ -418,6 +418,15 @@ class MissionScheduler:
             self._event("assigned", pairs=[[a, g, round(c, 3)] for a, g, c in pairs])
         return commands
 
+    def _others_may_plan(self, agent: str, tracker: GoalTracker) -> bool:
+        """Is another agent that may take this goal busy now, so it could plan it when it is idle?
+
+        A goal ``agent`` cannot plan waits for such an agent instead of being sent where move_base
+        would only abort it after its patience and recoveries.
+        """
+        return any(other.name != agent and other.status in (AgentStatus.BUSY, AgentStatus.CANCELLING)
+                   and tracker.eligible(other.name) for other in self.agents.values())
+
     def _own_next(self, agent: str) -> Optional[GoalTracker]:
         """The agent's own next waypoint (lowest index still pending), if it may take it."""
         own = [t for t in self.trackers.values()
@@ -441,7 +450,10 @@ class MissionScheduler:
                 if j in chosen:
                     length = self._cost(info.name, pool[j])
                     planned[(info.name, pool[j].goal_id)] = length
-                    cost[i, j] = UNPLANNABLE_COST if length is None else length
+                    if length is not None:
+                        cost[i, j] = length
+                    elif not self._others_may_plan(info.name, pool[j]):
+                        cost[i, j] = UNPLANNABLE_COST
                 else:
                     est = estimates.get(j)
                     cost[i, j] = UNRANKED_COST + (est if est is not None else UNPLANNABLE_COST)

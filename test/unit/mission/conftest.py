@@ -30,7 +30,7 @@ class FakeAgents:
 
     def __init__(self, clock: FakeClock, starts: Dict[str, Tuple[float, float]], speed: float = 1.0,
                  behaviour: Optional[Callable[[str, GoalSpec, int], str]] = None,
-                 blocked: Tuple[str, ...] = ()) -> None:
+                 blocked: Tuple = ()) -> None:
         self.clock = clock
         self.pos = dict(starts)
         self.speed = speed
@@ -44,7 +44,7 @@ class FakeAgents:
 
     def cost(self, agent: str, goal: GoalSpec) -> Optional[float]:
         self.cost_calls.append((agent, goal.goal_id))
-        if goal.goal_id in self.blocked:
+        if goal.goal_id in self.blocked or (agent, goal.goal_id) in self.blocked:
             return None
         x, y = self.pos[agent]
         return math.hypot(goal.x - x, goal.y - y)

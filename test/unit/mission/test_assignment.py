@@ -125,6 +125,17 @@ def test_goal_aborted_everywhere_fails_with_reason_and_the_rest_completes(fakes)
     assert wall_send >= 3
 
 
+def test_goal_one_agent_cannot_plan_waits_for_an_agent_that_can(fakes):
+    # r0 cannot plan "behind" (e.g. its side of a closed door); r1 is busy on a long goal first.
+    mission = {"waypoints": {"r1": [{"id": "long", "x": 10, "y": 12}]},
+               "pool": [{"id": "behind", "x": 1, "y": 1}, {"id": "near", "x": 0, "y": 2}]}
+    sched, world, clock = make(mission, fakes, agents=("r0", "r1"), blocked=(("r0", "behind"),))
+    fakes.run(sched, world, clock)
+    assert sched.succeeded
+    assert [a.agent for a in sched.trackers["behind"].attempts] == ["r1"]
+    assert sched.trackers["near"].attempts[0].agent == "r0"
+
+
 def test_timeout_cancels_and_retries(fakes):
     def behaviour(agent, goal, n):
         return "hang" if n == 1 else "succeed"  # the endless-ACTIVE case, then a good try
