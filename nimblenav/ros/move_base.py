@@ -1,0 +1,588 @@
+"""move_base stand-in node: same action, topics, services, parameters and result states as the real one.
+
+Interface (``~`` = ``<ns>/<node name>/``), as move_base.cpp with navfn and TrajectoryPlannerROS:
+
+* action ``<ns>/move_base`` (move_base_msgs/MoveBaseAction, feedback = base position), started
+  only once ``global_frame <- robot_base_frame`` and ``odom <- robot_base_frame`` resolve in tf
+  and the static map has arrived, as Costmap2DROS blocks;
+* sub ``move_base_simple/goal`` (relayed onto ``move_base/goal``), ``map`` (the static layer's
+  map_topic), each observation source's topic, ``odom`` (velocity for the local planner);
+* pub ``cmd_vel``, ``~current_goal``, ``~NavfnROS/plan``, ``~TrajectoryPlannerROS/global_plan`` and
+  ``local_plan``, ``~global_costmap/costmap``, ``~local_costmap/costmap``, ``~*/footprint``,
+  ``move_base/recovery_status``;
+* srv ``~make_plan`` and ``~NavfnROS/make_plan`` (nav_msgs/GetPlan), ``~clear_costmaps`` (std_srvs/Empty).
+
+Parameters are read from the private namespace by their real names (nimblenav.nav.params); the
+algorithms live in nimblenav.nav; this module only moves messages.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Dict, List, Optional, Tuple
+
+import actionlib
+import numpy as np
+import rospy
+import tf2_ros
+from actionlib_msgs.msg import GoalID
+from geometry_msgs.msg import Point32, PolygonStamped, PoseStamped, Twist
+from move_base_msgs.msg import MoveBaseAction, MoveBaseActionGoal, MoveBaseFeedback, MoveBaseResult, RecoveryStatus
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
+from nav_msgs.srv import GetPlan, GetPlanResponse
+from sensor_msgs.msg import LaserScan
+from std_srvs.srv import Empty, EmptyResponse
+
+from nimblenav.nav import executive as ex
+from nimblenav.nav.controller import TrajectoryPlanner
+from nimblenav.nav.costmap import FREE_SPACE, Costmap, Observation, scan_to_points, to_occupancy
+from nimblenav.nav.geometry import (
+    Pose2D,
+    compose,
+    inverse,
+    quaternion_from_yaw,
+    quaternion_problem,
+    yaw_from_quaternion,
+)
+from nimblenav.nav.params import CostmapParams, MoveBaseParams, ObservationSourceParams
+from nimblenav.nav.planner import NavfnPlanner, make_plan_with_tolerance
+from nimblenav.nav.recovery import RotateRecovery, clear_costmaps
+
+
+def _pose_of_transform(t) -> Tuple[Pose2D, float]:
+    tr, q = t.transform.translation, t.transform.rotation
+    return (tr.x, tr.y, yaw_from_quaternion(q.x, q.y, q.z, q.w)), tr.z
+
+
+def _pose_msg(pose: Pose2D, frame: str, stamp: rospy.Time) -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.header.stamp = stamp
+    msg.pose.position.x, msg.pose.position.y = float(pose[0]), float(pose[1])
+    q = quaternion_from_yaw(float(pose[2]))
+    msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w = q
+    return msg
+
+
+def _path_msg(poses: np.ndarray, frame: str, stamp: rospy.Time) -> Path:
+    path = Path()
+    path.header.frame_id = frame
+    path.header.stamp = stamp
+    path.poses = [_pose_msg(tuple(p), frame, stamp) for p in np.asarray(poses).reshape(-1, 3)]
+    return path
+
+
+class CostmapROS:
+    """One Costmap2DROS: the numpy costmap, its sensor inputs, update and publish timers."""
+
+    def __init__(self, node: MoveBaseNode, params: CostmapParams) -> None:
+        self.node = node
+        self.p = params
+        self.costmap = Costmap(params)
+        self.lock = threading.RLock()
+        self.scans: Dict[str, Tuple[ObservationSourceParams, LaserScan, float]] = {}
+        self.last_seen: Dict[str, float] = {}
+        self.map_received = not params.static_layer
+        self.pub = rospy.Publisher(f"~{params.name}/costmap", OccupancyGrid, queue_size=1)
+        self.fp_pub = rospy.Publisher(f"~{params.name}/footprint", PolygonStamped, queue_size=1)
+        self.timers: List[rospy.Timer] = []
+
+    def start(self) -> None:
+        if self.p.update_frequency > 0:
+            self.timers.append(rospy.Timer(rospy.Duration(1.0 / self.p.update_frequency), self._update))
+        if self.p.publish_frequency > 0:
+            self.timers.append(rospy.Timer(rospy.Duration(1.0 / self.p.publish_frequency), self._publish))
+
+    def on_map(self, msg: OccupancyGrid) -> None:
+        if self.map_received and self.p.first_map_only:
+            return
+        info = msg.info
+        try:
+            with self.lock:
+                self.costmap.set_static_map(np.asarray(msg.data, dtype=np.int8), info.width, info.height,
+                                            info.resolution, (info.origin.position.x, info.origin.position.y))
+        except ValueError as err:
+            rospy.logerr("%s: ignoring map: %s", self.p.name, err)
+            return
+        self.map_received = True
+
+    def on_scan(self, source: ObservationSourceParams, msg: LaserScan) -> None:
+        now = rospy.get_time()
+        self.scans[source.name] = (source, msg, now)
+        self.last_seen[source.name] = now
+
+    def is_current(self) -> bool:
+        """ObservationBuffer::isCurrent: every source with expected_update_rate > 0 is fresh."""
+        now = rospy.get_time()
+        for s in self.p.observation_sources:
+            if s.expected_update_rate > 0 and now - self.last_seen.get(s.name, -math.inf) > s.expected_update_rate:
+                return False
+        return True
+
+    def robot_pose(self) -> Optional[Pose2D]:
+        return self.node.lookup(self.p.global_frame, self.p.robot_base_frame, self.p.transform_tolerance)
+
+    def _observation(self, source: ObservationSourceParams, msg: LaserScan) -> Optional[Observation]:
+        frame = source.sensor_frame or msg.header.frame_id
+        t = self.node.lookup_transform(self.p.global_frame, frame, msg.header.stamp)
+        if t is None:
+            return None
+        pose, z = _pose_of_transform(t)
+        points, _ = scan_to_points(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
+                                   pose, source.inf_is_valid)
+        marking = source.marking and source.min_obstacle_height <= z <= source.max_obstacle_height
+        return Observation(origin=(pose[0], pose[1]), points=points, stamp=msg.header.stamp.to_sec(),
+                           marking=marking, clearing=source.clearing, obstacle_range=source.obstacle_range,
+                           raytrace_range=source.raytrace_range)
+
+    def _update(self, _event: object = None) -> None:
+        try:
+            robot = self.robot_pose()
+            if robot is None:
+                return
+            observations = []
+            for source, msg, _ in list(self.scans.values()):
+                obs = self._observation(source, msg)
+                if obs is not None:
+                    observations.append(obs)
+            with self.lock:
+                self.costmap.observations = observations
+                self.costmap.update(robot)
+        except Exception as err:  # a bad message must never kill the node
+            rospy.logerr_throttle(5.0, f"{self.p.name} update failed: {err}")
+
+    def _publish(self, _event: object = None) -> None:
+        stamp = rospy.Time.now()
+        if self.pub.get_num_connections() > 0:
+            with self.lock:
+                cm = self.costmap
+                msg = OccupancyGrid()
+                msg.header.frame_id = self.p.global_frame
+                msg.header.stamp = stamp
+                msg.info.resolution = cm.resolution
+                msg.info.width, msg.info.height = cm.width, cm.height
+                msg.info.origin.position.x, msg.info.origin.position.y = cm.origin
+                msg.info.origin.orientation.w = 1.0
+                msg.data = to_occupancy(cm.costs).ravel().tolist()
+            self.pub.publish(msg)
+        if self.fp_pub.get_num_connections() > 0:
+            robot = self.robot_pose()
+            if robot is not None:
+                poly = PolygonStamped()
+                poly.header.frame_id, poly.header.stamp = self.p.global_frame, stamp
+                c, s = math.cos(robot[2]), math.sin(robot[2])
+                poly.polygon.points = [Point32(x=robot[0] + c * x - s * y, y=robot[1] + s * x + c * y, z=0.0)
+                                       for x, y in self.p.padded_footprint]
+                self.fp_pub.publish(poly)
+
+
+class MoveBaseNode(ex.Backend):
+    """The node; also the executive's backend."""
+
+    def __init__(self) -> None:
+        tree = rospy.get_param("~", {}) or {}
+        self.p = MoveBaseParams.from_tree(tree)
+        if self.p.recovery_list_problem:
+            rospy.logerr(self.p.recovery_list_problem)
+        for name, lp in (("base_global_planner", self.p.base_global_planner),
+                         ("base_local_planner", self.p.base_local_planner)):
+            if lp not in ("navfn/NavfnROS", "base_local_planner/TrajectoryPlannerROS"):
+                rospy.logwarn("%s %s is not available in the stand-in; using navfn/NavfnROS and "
+                              "base_local_planner/TrajectoryPlannerROS behaviour", name, lp)
+        self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(10.0))
+        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
+        self.vel_pub = rospy.Publisher("cmd_vel", Twist, queue_size=1)
+        self.goal_pub = rospy.Publisher("~current_goal", PoseStamped, queue_size=1)
+        self.action_goal_pub = rospy.Publisher("move_base/goal", MoveBaseActionGoal, queue_size=1)
+        self.recovery_pub = rospy.Publisher("move_base/recovery_status", RecoveryStatus, queue_size=1)
+        self.plan_pub = rospy.Publisher("~NavfnROS/plan", Path, queue_size=1)
+        self.gplan_pub = rospy.Publisher("~TrajectoryPlannerROS/global_plan", Path, queue_size=1)
+        self.lplan_pub = rospy.Publisher("~TrajectoryPlannerROS/local_plan", Path, queue_size=1)
+        self.planner = NavfnPlanner(self.p.navfn)
+        self.controller = TrajectoryPlanner(self.p.planner)
+        self.global_cm = CostmapROS(self, self.p.global_costmap)
+        self.local_cm = CostmapROS(self, self.p.local_costmap)
+        self.recoveries = self.p.recovery_behaviors
+        self.executive = ex.Executive(self.p, self, [r.name for r in self.recoveries])
+        self.goal: Optional[PoseStamped] = None
+        self.odom_vel: Optional[Tuple[float, float]] = None
+        self.last_cmd = (0.0, 0.0)
+        self.server: Optional[actionlib.SimpleActionServer] = None
+        self._subscribe_sensors()
+        rospy.Subscriber("odom", Odometry, self._on_odom, queue_size=1)
+        rospy.on_shutdown(lambda: self.publish_velocity(0.0, 0.0))
+
+    # ------------------------------------------------------------------ start-up
+    def _subscribe_sensors(self) -> None:
+        by_topic: Dict[str, List[Tuple[CostmapROS, ObservationSourceParams]]] = {}
+        maps: Dict[str, List[CostmapROS]] = {}
+        for cm in (self.global_cm, self.local_cm):
+            if cm.p.obstacle_layer:
+                for s in cm.p.observation_sources:
+                    if s.data_type != "LaserScan":
+                        rospy.logwarn("%s: observation source %s has data_type %s; the stand-in reads LaserScan "
+                                      "only and ignores it", cm.p.name, s.name, s.data_type)
+                        continue
+                    by_topic.setdefault(s.topic, []).append((cm, s))
+            if cm.p.static_layer:
+                maps.setdefault(cm.p.map_topic, []).append(cm)
+        for topic, users in by_topic.items():
+            rospy.Subscriber(topic, LaserScan, self._fan_scan, callback_args=users, queue_size=1)
+        for topic, users in maps.items():
+            rospy.Subscriber(topic, OccupancyGrid, self._fan_map, callback_args=users, queue_size=1)
+
+    @staticmethod
+    def _fan_scan(msg: LaserScan, users: List[Tuple[CostmapROS, ObservationSourceParams]]) -> None:
+        for cm, source in users:
+            cm.on_scan(source, msg)
+
+    @staticmethod
+    def _fan_map(msg: OccupancyGrid, users: List[CostmapROS]) -> None:
+        for cm in users:
+            cm.on_map(msg)
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self.odom_vel = (msg.twist.twist.linear.x, msg.twist.twist.angular.z)
+
+    def wait_until_ready(self) -> bool:
+        """Block as Costmap2DROS does: first the robot's transforms, then the static map."""
+        for cm in (self.global_cm, self.local_cm):
+            start = time.monotonic()
+            last_warn = start
+            while not rospy.is_shutdown():
+                try:
+                    self.tf_buffer.lookup_transform(cm.p.global_frame, cm.p.robot_base_frame, rospy.Time(0),
+                                                    rospy.Duration(0.1))
+                    break
+                except (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException,
+                        tf2_ros.InvalidArgumentException) as err:
+                    if time.monotonic() - last_warn >= 5.0:
+                        last_warn = time.monotonic()
+                        rospy.logwarn("Timed out waiting for transform from %s to %s to become available before "
+                                      "running costmap, tf error: %s", cm.p.robot_base_frame, cm.p.global_frame, err)
+                    time.sleep(0.05)
+            if cm.p.static_layer and not cm.map_received:
+                rospy.loginfo("Requesting the map...")
+                while not rospy.is_shutdown() and not cm.map_received:
+                    time.sleep(0.05)
+                rospy.loginfo("Received a %d X %d map at %f m/pix", cm.costmap.width, cm.costmap.height,
+                              cm.costmap.resolution)
+        return not rospy.is_shutdown()
+
+    def start(self) -> None:
+        self.global_cm._update()
+        self.local_cm._update()
+        self.global_cm.start()
+        self.local_cm.start()
+        rospy.Subscriber("move_base_simple/goal", PoseStamped, self._on_simple_goal, queue_size=1)
+        rospy.Service("~make_plan", GetPlan, self._make_plan_service)
+        rospy.Service("~NavfnROS/make_plan", GetPlan, self._navfn_make_plan_service)
+        rospy.Service("~clear_costmaps", Empty, self._clear_costmaps_service)
+        self.server = actionlib.SimpleActionServer("move_base", MoveBaseAction, execute_cb=self._execute,
+                                                   auto_start=False)
+        self.server.start()
+        rospy.loginfo("move_base action server ready on %s", rospy.resolve_name("move_base"))
+
+    # ------------------------------------------------------------------ tf helpers
+    def lookup_transform(self, target: str, source: str, stamp: rospy.Time):
+        try:
+            return self.tf_buffer.lookup_transform(target, source, stamp)
+        except tf2_ros.ExtrapolationException:
+            try:
+                return self.tf_buffer.lookup_transform(target, source, rospy.Time(0))
+            except tf2_ros.TransformException:
+                return None
+        except tf2_ros.TransformException as err:
+            rospy.logwarn_throttle(5.0, f"tf {target} <- {source} unavailable: {err}")
+            return None
+
+    def lookup(self, target: str, source: str, tolerance: float) -> Optional[Pose2D]:
+        """Latest pose of ``source`` in ``target``; None when missing or older than ``tolerance``."""
+        t = self.lookup_transform(target, source, rospy.Time(0))
+        if t is None:
+            return None
+        age = (rospy.Time.now() - t.header.stamp).to_sec()
+        if tolerance > 0 and age > tolerance and not t.header.stamp.is_zero():
+            rospy.logwarn_throttle(5.0, f"Costmap2DROS transform timeout. Current time: {rospy.get_time():.4f}, "
+                                        f"global_pose stamp: {t.header.stamp.to_sec():.4f}, "
+                                        f"tolerance: {tolerance:.4f}")
+            return None
+        return _pose_of_transform(t)[0]
+
+    def goal_to_global(self, goal: PoseStamped) -> PoseStamped:
+        """goalToGlobalFrame: latest transform into the global frame; untransformed on failure."""
+        frame = self.p.global_costmap.global_frame
+        if goal.header.frame_id == frame:
+            return goal
+        t = None
+        try:
+            t = self.tf_buffer.lookup_transform(frame, goal.header.frame_id, rospy.Time(0))
+        except (tf2_ros.TransformException, ValueError) as err:
+            rospy.logwarn("Failed to transform the goal pose from %s into the %s frame: %s",
+                          goal.header.frame_id, frame, err)
+            return goal
+        base, _ = _pose_of_transform(t)
+        q = goal.pose.orientation
+        local = (goal.pose.position.x, goal.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        return _pose_msg(compose(base, local), frame, rospy.Time.now())
+
+    # ------------------------------------------------------------------ executive backend
+    def now(self) -> float:
+        return rospy.get_time()
+
+    def robot_pose(self) -> Optional[Pose2D]:
+        return self.global_cm.robot_pose()
+
+    def costmap_current(self) -> bool:
+        ok = self.local_cm.is_current()
+        if not ok:
+            rospy.logwarn_throttle(1.0, f"[{rospy.get_name()}]:Sensor data is out of date, we're not going to "
+                                        "allow commanding of the base for safety")
+        return ok
+
+    def _goal_pose(self) -> Optional[Pose2D]:
+        g = self.goal
+        if g is None:
+            return None
+        q = g.pose.orientation
+        return (g.pose.position.x, g.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+
+    def make_plan(self) -> Optional[np.ndarray]:
+        goal = self._goal_pose()
+        frame = self.p.global_costmap.global_frame
+        if goal is None:
+            return None
+        if self.goal.header.frame_id != frame:
+            rospy.logerr_throttle(1.0, f"The goal pose passed to this planner must be in the {frame} frame.  It "
+                                       f"is instead in the {self.goal.header.frame_id} frame.")
+            return None
+        start = self.robot_pose()
+        if start is None:
+            rospy.logwarn_throttle(1.0, "Unable to get starting pose of robot, unable to create global plan")
+            return None
+        with self.global_cm.lock:
+            costs = self.global_cm.costmap.costs.copy()
+        result = self.planner.make_plan(self.global_cm.costmap, start, goal, costs)
+        if not result.ok:
+            rospy.logwarn_throttle(1.0, result.reason)
+            return None
+        self.plan_pub.publish(_path_msg(result.poses, frame, rospy.Time.now()))
+        return result.poses
+
+    def set_plan(self, plan: np.ndarray) -> bool:
+        return self.controller.set_plan(plan)
+
+    def goal_reached(self) -> bool:
+        return self.controller.is_goal_reached()
+
+    def compute_velocity(self) -> Optional[Tuple[float, float]]:
+        robot_local = self.local_cm.robot_pose()
+        robot_global = self.robot_pose()
+        if robot_local is None or robot_global is None:
+            return None
+        to_local = compose(robot_local, inverse(robot_global))
+        velocity = self.odom_vel if self.odom_vel is not None else self.last_cmd
+        with self.local_cm.lock:
+            result = self.controller.compute(self.local_cm.costmap, robot_local, velocity, to_local, robot_global)
+        stamp = rospy.Time.now()
+        frame = self.p.local_costmap.global_frame
+        self.gplan_pub.publish(_path_msg(result.local_plan, frame, stamp))
+        self.lplan_pub.publish(_path_msg(result.trajectory, frame, stamp))
+        if not result.ok:
+            rospy.logdebug("The local planner could not find a valid plan: %s", result.reason)
+            return None
+        return result.vx, result.vth
+
+    def publish_velocity(self, vx: float, vth: float) -> None:
+        self.last_cmd = (vx, vth)
+        cmd = Twist()
+        cmd.linear.x, cmd.angular.z = float(vx), float(vth)
+        self.vel_pub.publish(cmd)
+
+    def feedback(self, pose: Pose2D) -> None:
+        if self.server is not None:
+            fb = MoveBaseFeedback()
+            fb.base_position = _pose_msg(pose, self.p.global_costmap.global_frame, rospy.Time.now())
+            self.server.publish_feedback(fb)
+
+    def log(self, level: str, text: str) -> None:
+        {"debug": rospy.logdebug, "info": rospy.loginfo, "warn": rospy.logwarn}.get(level, rospy.logerr)(text)
+
+    def run_recovery(self, index: int, name: str) -> None:
+        rec = self.recoveries[index]
+        pose = self.robot_pose()
+        status = RecoveryStatus()
+        if pose is not None:
+            status.pose_stamped = _pose_msg(pose, self.p.global_costmap.global_frame, rospy.Time.now())
+        status.current_recovery_number = index
+        status.total_number_of_recoveries = len(self.recoveries)
+        status.recovery_behavior_name = name
+        self.recovery_pub.publish(status)
+        if rec.kind == "clear":
+            rospy.logwarn("Clearing %s costmap%s outside a square (%.2fm) large centered on the robot.",
+                          rec.affected_maps, "s" if rec.affected_maps == "both" else "", rec.reset_distance)
+            targets = []
+            for cm in (self.global_cm, self.local_cm):
+                robot = cm.robot_pose()
+                if robot is not None:
+                    targets.append((cm.p.name, cm, robot))
+            for _name, cm, _robot in targets:
+                cm.lock.acquire()
+            try:
+                clear_costmaps(rec, targets)
+            finally:
+                for _name, cm, _robot in targets:
+                    cm.lock.release()
+        elif rec.kind == "rotate":
+            self._rotate(rec)
+        else:
+            rospy.logerr("Recovery behavior %s (%s) is not available in the stand-in; skipping it", name, rec.type)
+
+    def _rotate(self, rec) -> None:
+        rotate = RotateRecovery(rec, self.p.planner)
+        rate = rospy.Rate(rec.frequency)
+        # a full turn at the minimum speed, twice over, bounds the behaviour if the base does not move
+        deadline = rospy.get_time() + 2 * (2 * math.pi / max(rotate.min_vel, 1e-3)) + 2.0
+        while not rospy.is_shutdown() and rospy.get_time() < deadline:
+            robot = self.local_cm.robot_pose()
+            if robot is None:
+                rospy.logerr("Can't rotate: no robot pose in the local costmap")
+                break
+            with self.local_cm.lock:
+                vel, done, why = rotate.step(self.local_cm.costmap, robot)
+            if why:
+                rospy.logerr(why)
+            if done:
+                break
+            self.publish_velocity(0.0, vel)
+            rate.sleep()
+        self.publish_velocity(0.0, 0.0)
+
+    # ------------------------------------------------------------------ action
+    def _accept(self, target: PoseStamped) -> bool:
+        """Take a goal; False (after aborting it) when its quaternion is invalid."""
+        q = target.pose.orientation
+        problem = quaternion_problem(q.x, q.y, q.z, q.w)
+        if problem:
+            rospy.logerr(problem)
+            self.server.set_aborted(MoveBaseResult(), ex.TEXT_INVALID_QUATERNION)
+            return False
+        self.goal = self.goal_to_global(target)
+        self.executive.new_goal(rospy.get_time())
+        self.goal_pub.publish(self.goal)
+        return True
+
+    def _execute(self, goal) -> None:
+        try:
+            self._execute_loop(goal)
+        except Exception as err:  # never leave a goal hanging, never die
+            rospy.logerr("move_base: goal failed with an internal error: %s", err)
+            self.publish_velocity(0.0, 0.0)
+            if self.server.is_active():
+                self.server.set_aborted(MoveBaseResult(), f"Internal error in the move_base stand-in: {err}")
+
+    def _execute_loop(self, goal) -> None:
+        if not self._accept(goal.target_pose):
+            return
+        self.publish_velocity(0.0, 0.0)
+        rate = rospy.Rate(self.p.controller_frequency)
+        while not rospy.is_shutdown():
+            if self.server.is_preempt_requested():
+                if self.server.is_new_goal_available():
+                    new_goal = self.server.accept_new_goal()
+                    if not self._accept(new_goal.target_pose):
+                        return
+                else:
+                    self.executive.reset()
+                    self.server.set_preempted()
+                    return
+            outcome = self.executive.cycle(rospy.get_time())
+            if outcome is not None:
+                state, text = outcome
+                if state == "SUCCEEDED":
+                    self.server.set_succeeded(MoveBaseResult(), text)
+                else:
+                    self.server.set_aborted(MoveBaseResult(), text)
+                return
+            try:
+                rate.sleep()
+            except rospy.ROSInterruptException:
+                break
+        self.server.set_aborted(MoveBaseResult(), ex.TEXT_KILLED)
+
+    def _on_simple_goal(self, msg: PoseStamped) -> None:
+        action_goal = MoveBaseActionGoal()
+        action_goal.header.stamp = rospy.Time.now()
+        action_goal.goal_id = GoalID()
+        action_goal.goal.target_pose = msg
+        self.action_goal_pub.publish(action_goal)
+
+    # ------------------------------------------------------------------ services
+    def _make_plan_service(self, req):
+        if self.server is not None and self.server.is_active():
+            rospy.logerr("move_base must be in an inactive state to make a plan for an external user")
+            return None
+        frame = self.p.global_costmap.global_frame
+        if req.start.header.frame_id:
+            q = req.start.pose.orientation
+            start = (req.start.pose.position.x, req.start.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        else:
+            start = self.robot_pose()
+            if start is None:
+                rospy.logerr("move_base cannot make a plan for you because it could not get the start pose of "
+                             "the robot")
+                return None
+        q = req.goal.pose.orientation
+        goal = (req.goal.pose.position.x, req.goal.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        if req.goal.header.frame_id and req.goal.header.frame_id != frame:
+            rospy.logerr("The goal pose passed to this planner must be in the %s frame.  It is instead in "
+                         "the %s frame.", frame, req.goal.header.frame_id)
+            return GetPlanResponse()
+        cm = self.global_cm.costmap
+        with self.global_cm.lock:
+            costs = cm.costs.copy()
+        robot = self.robot_pose()
+        if self.p.make_plan_clear_costmap and robot is not None:
+            # clearCostmapWindows: the planner sees a window of 2 x clearing_radius around the robot as free
+            r = self.p.clearing_radius
+            c0 = max(0, int((robot[0] - r - cm.origin[0]) / cm.resolution))
+            c1 = min(cm.width, int((robot[0] + r - cm.origin[0]) / cm.resolution) + 1)
+            r0 = max(0, int((robot[1] - r - cm.origin[1]) / cm.resolution))
+            r1 = min(cm.height, int((robot[1] + r - cm.origin[1]) / cm.resolution) + 1)
+            costs[r0:r1, c0:c1] = FREE_SPACE
+        result = make_plan_with_tolerance(self.planner, cm, start, goal, float(req.tolerance),
+                                          self.p.make_plan_add_unreachable_goal, costs)
+        if not result.ok:
+            rospy.logwarn(result.reason)
+        return GetPlanResponse(plan=_path_msg(result.poses, frame, rospy.Time.now()))
+
+    def _navfn_make_plan_service(self, req):
+        frame = self.p.global_costmap.global_frame
+        q = req.goal.pose.orientation
+        goal = (req.goal.pose.position.x, req.goal.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        q = req.start.pose.orientation
+        start = (req.start.pose.position.x, req.start.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        with self.global_cm.lock:
+            costs = self.global_cm.costmap.costs.copy()
+        result = self.planner.make_plan(self.global_cm.costmap, start, goal, costs)
+        return GetPlanResponse(plan=_path_msg(result.poses, frame, rospy.Time.now()))
+
+    def _clear_costmaps_service(self, _req):
+        for cm in (self.local_cm, self.global_cm):
+            with cm.lock:
+                cm.costmap.reset_layers()
+        return EmptyResponse()
+
+
+def main() -> None:
+    """Run the move_base stand-in (see the module docstring for its ROS interface)."""
+    rospy.init_node("move_base")
+    try:
+        node = MoveBaseNode()
+    except ValueError as err:
+        rospy.logfatal("move_base: bad parameters: %s", err)
+        raise SystemExit(1) from err
+    if node.wait_until_ready():
+        node.start()
+        rospy.spin()
