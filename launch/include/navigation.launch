@@ -11,8 +11,10 @@
   <arg name="scan_topic" default="scan"/>
   <arg name="scan_frame" default="$(arg name)/base_scan"/>
   <!-- Parameter path of the laser observation source inside each costmap, as
-       config/costmap_common_params.yaml declares it. -->
-  <arg name="scan_source" default="obstacle_layer/scan"/>
+       config/costmap_common_params.yaml declares it: pre-Hydro keys (observation_sources: scan),
+       which costmap_2d converts into an obstacle layer; with a plugins list it would be
+       obstacle_layer/scan. -->
+  <arg name="scan_source" default="scan"/>
 
   <node pkg="$(eval 'move_base' if nav == 'ros' else 'nimblenav')" type="move_base" name="move_base_node"
         machine="$(arg machine)" respawn="false">

@@ -22,15 +22,11 @@ CONFIG_FILES = ("move_base_params", "costmap_common_params", "global_costmap_par
 
 
 @pytest.fixture(scope="module")
-def config_dir(tmp_path_factory) -> str:
-    """The package's navigation YAMLs; placeholders only while config/ does not ship them yet."""
-    real = os.path.join(ROOT, "config")
-    if all(os.path.exists(os.path.join(real, f + ".yaml")) for f in CONFIG_FILES):
-        return ""
-    tmp = tmp_path_factory.mktemp("config")
+def config_dir() -> str:
+    """The package's own navigation YAMLs (empty = multi_turtle.launch's default, config/)."""
     for name in CONFIG_FILES:
-        (tmp / (name + ".yaml")).write_text(f"placeholder_{name}: 1\n")
-    return str(tmp)
+        assert os.path.exists(os.path.join(ROOT, "config", name + ".yaml")), f"config/{name}.yaml"
+    return ""
 
 
 def load(tmp_path, config_dir: str, **args: str) -> roslaunch.config.ROSLaunchConfig:
@@ -117,12 +113,20 @@ def test_every_combination(tmp_path, config_dir: str, nav: str, sim: str) -> Non
         scan_frame = f"{ns}/base_laser_link" if sim == "stage" else f"{ns}/base_scan"
         scan_topic = "base_scan" if sim == "stage" else "scan"
         for costmap in ("global_costmap", "local_costmap"):
-            sensor = [k for k in cfg.params if k.startswith(base + costmap) and k.endswith("/sensor_frame")]
-            assert sensor and all(cfg.params[k].value == scan_frame for k in sensor)
-            topic = [k for k in cfg.params if k.startswith(base + costmap) and k.endswith("scan/topic")]
-            assert topic and all(cfg.params[k].value == scan_topic for k in topic)
-        # Both stacks read the same YAML files: they are loaded under the node's private namespace.
-        assert sum(1 for k in cfg.params if k.startswith(base)) > 8
+            # pre-Hydro observation source "scan" (config/costmap_common_params.yaml)
+            assert param(cfg, f"{base}{costmap}/scan/sensor_frame") == scan_frame
+            assert param(cfg, f"{base}{costmap}/scan/topic") == scan_topic
+            assert param(cfg, f"{base}{costmap}/scan/data_type") == "LaserScan"
+        # Both stacks read the same YAML files, under the node's private namespace, where the real
+        # move_base, navfn and TrajectoryPlannerROS look for them.
+        assert param(cfg, base + "base_global_planner") == "navfn/NavfnROS"
+        assert param(cfg, base + "base_local_planner") == "base_local_planner/TrajectoryPlannerROS"
+        assert param(cfg, base + "TrajectoryPlannerROS/holonomic_robot") is False
+        assert param(cfg, base + "NavfnROS/allow_unknown") is True
+        for costmap in ("global_costmap", "local_costmap"):
+            assert len(param(cfg, f"{base}{costmap}/footprint")) == 4
+            assert param(cfg, f"{base}{costmap}/observation_sources") == "scan"
+        assert param(cfg, base + "local_costmap/rolling_window") is True
 
     assert not any(k.endswith("/tf_prefix") for k in cfg.params)
     # Every frame parameter is a tf2 frame: no leading slash.
