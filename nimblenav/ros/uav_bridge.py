@@ -441,7 +441,9 @@ class UavBridgeNode:
 def main() -> None:
     """Run the node (parameters in the module docstring)."""
     rospy.init_node("uav_bridge")
-    logging.getLogger("nimblenav.uav").addHandler(logging.StreamHandler())  # library warnings to stderr
+    handler = logging.StreamHandler()  # the library logs through `logging`; show it on the node's stderr
+    handler.setFormatter(logging.Formatter("[%(levelname)s] [%(name)s]: %(message)s"))
+    logging.getLogger("nimblenav.uav").addHandler(handler)
     try:
         node = UavBridgeNode(load_config())
     except (ConnectionStringError, SigningKeyError, ValueError, cap.CaptureError) as exc:
