@@ -99,6 +99,7 @@ class World:
             as stage_ros's ``base_watchdog_timeout`` (0.2 s) does.
         lidar: the scanner model (default: the LDS-01).
         max_events: how many recent collision events :attr:`events` keeps.
+        start_time: the clock's value before the first step (seconds).
 
     Thread safety: :meth:`set_command` may be called from other threads (ROS callbacks) while
     the owner steps; everything else belongs to the stepping thread.
@@ -106,7 +107,8 @@ class World:
 
     def __init__(self, grid: GridMap, robots: Sequence[RobotSpec], dt: float,
                  limits: Optional[DiffDriveLimits] = None, watchdog_timeout: float = 0.2,
-                 lidar: Optional[LidarConfig] = None, max_events: int = 1000) -> None:
+                 lidar: Optional[LidarConfig] = None, max_events: int = 1000,
+                 start_time: float = 0.0) -> None:
         if not robots:
             raise ValueError("a world needs at least one robot")
         names = [r.name for r in robots]
@@ -127,7 +129,8 @@ class World:
         self.start = np.array([[r.x, r.y, r.yaw] for r in robots], dtype=np.float64)
         if not np.all(np.isfinite(self.start)):
             raise ValueError(f"initial poses must be finite numbers, got {self.start.tolist()}")
-        self.time = 0.0
+        self.start_time = float(start_time)
+        self.time = self.start_time
         self.steps = 0
         self._lock = threading.Lock()
         n = len(robots)
@@ -259,7 +262,7 @@ class World:
         cmd = self.commands()
         cand = self._integrate(cmd)
         final_xy, blocks = self._resolve_collisions(cand)
-        self.time = (self.steps + 1) * self.dt  # multiply, not accumulate: no drift over hours
+        self.time = self.start_time + (self.steps + 1) * self.dt  # multiply, not accumulate: no drift over hours
         self.steps += 1
         blocked_now = np.zeros(len(cand), dtype=bool)
         new_events: List[CollisionEvent] = []

@@ -1,0 +1,190 @@
+"""NimbleNav's fake_localization: the same interface as navigation/fake_localization, in Python.
+
+Run one per robot, inside its namespace (all names are relative, as the real node's are):
+
+Subscribes:
+    ``base_pose_ground_truth`` (nav_msgs/Odometry): the pose is used, its frame id is ignored
+        (the real node overwrites it with ``~odom_frame_id``). Each message waits (up to 100
+        queued, as the real tf2 MessageFilter) until tf has ``odom_frame_id -> base_frame_id``
+        at its stamp.
+    ``initialpose`` (geometry_msgs/PoseWithCovarianceStamped): resets the offset so that the
+        estimate jumps to the given pose (a warning if its frame is not the global frame).
+Publishes:
+    ``amcl_pose`` (PoseWithCovarianceStamped, latched; global frame, ground-truth stamp, zero
+    covariance), ``particlecloud`` (PoseArray with one pose, latched), and tf
+    ``global_frame_id -> odom_frame_id`` stamped ground-truth stamp + ``~transform_tolerance``.
+Parameters (defaults as the real node): ``~odom_frame_id`` (odom), ``~base_frame_id``
+    (base_link), ``~global_frame_id`` (map), ``~delta_x``, ``~delta_y``, ``~delta_yaw`` (0),
+    ``~transform_tolerance`` (0.1 s). Frame ids are used verbatim, as the real node does.
+
+The algebra lives in :mod:`nimblenav.localization`.
+"""
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from typing import Deque, Optional
+
+import numpy as np
+import rospy
+import tf2_ros
+from geometry_msgs.msg import Pose, PoseArray, PoseWithCovarianceStamped, TransformStamped
+from nav_msgs.msg import Odometry
+
+from nimblenav.localization import FakeLocalizer, transform, translation_quaternion
+
+#: The real node's tf2 MessageFilter queue for ground truth.
+GROUND_TRUTH_QUEUE = 100
+
+
+def pose_to_matrix(pose: Pose) -> np.ndarray:
+    """4x4 transform of a geometry_msgs/Pose; ValueError for a bad quaternion."""
+    p, q = pose.position, pose.orientation
+    return transform((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+
+
+def matrix_to_pose(T: np.ndarray) -> Pose:
+    """geometry_msgs/Pose of a 4x4 transform."""
+    (x, y, z), (qx, qy, qz, qw) = translation_quaternion(T)
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = x, y, z
+    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = qx, qy, qz, qw
+    return pose
+
+
+def transform_to_matrix(msg: TransformStamped) -> np.ndarray:
+    """4x4 transform of a geometry_msgs/TransformStamped."""
+    t, q = msg.transform.translation, msg.transform.rotation
+    return transform((t.x, t.y, t.z), (q.x, q.y, q.z, q.w))
+
+
+class FakeLocalizationNode:
+    """Ground truth in, ``map -> odom`` and the estimate out; see the module docstring."""
+
+    def __init__(self) -> None:
+        self.odom_frame = str(rospy.get_param("~odom_frame_id", "odom"))
+        self.base_frame = str(rospy.get_param("~base_frame_id", "base_link"))
+        self.global_frame = str(rospy.get_param("~global_frame_id", "map"))
+        self.tolerance = rospy.Duration.from_sec(float(rospy.get_param("~transform_tolerance", 0.1)))
+        self.localizer = FakeLocalizer(float(rospy.get_param("~delta_x", 0.0)),
+                                       float(rospy.get_param("~delta_y", 0.0)),
+                                       float(rospy.get_param("~delta_yaw", 0.0)))
+        self._lock = threading.Lock()
+        self._pending: Deque[Odometry] = collections.deque(maxlen=GROUND_TRUTH_QUEUE)
+        self._last_estimate: Optional[np.ndarray] = None
+        self._tf_missing_since: Optional[float] = None
+        self.buffer = tf2_ros.Buffer()
+        self.listener = tf2_ros.TransformListener(self.buffer)
+        self.broadcaster = tf2_ros.TransformBroadcaster()
+        self.pose_pub = rospy.Publisher("amcl_pose", PoseWithCovarianceStamped, queue_size=1, latch=True)
+        self.cloud_pub = rospy.Publisher("particlecloud", PoseArray, queue_size=1, latch=True)
+        self._tf = TransformStamped()
+        self._tf.header.frame_id = self.global_frame
+        self._tf.child_frame_id = self.odom_frame
+        rospy.Subscriber("base_pose_ground_truth", Odometry, self._ground_truth, queue_size=GROUND_TRUTH_QUEUE)
+        rospy.Subscriber("initialpose", PoseWithCovarianceStamped, self._initial_pose, queue_size=1)
+        # Retry queued ground truth when tf catches up without a new message arriving.
+        self._timer = rospy.Timer(rospy.Duration(0.05), lambda _evt: self._drain())
+
+    def _ground_truth(self, msg: Odometry) -> None:
+        with self._lock:
+            self._pending.append(msg)
+        self._drain()
+
+    def _drain(self) -> None:
+        """Process queued ground truth, oldest first, while tf can place it."""
+        while True:
+            with self._lock:
+                if not self._pending:
+                    return
+                msg, newest = self._pending[0], self._pending[-1]
+            try:
+                odom_to_base = self.buffer.lookup_transform(self.odom_frame, self.base_frame, msg.header.stamp)
+            except tf2_ros.ExtrapolationException:
+                if (newest.header.stamp - msg.header.stamp).to_sec() <= 1.0:
+                    return  # tf has not caught up with this stamp yet: keep it queued
+                with self._lock:  # newer poses have come and tf still cannot place this one
+                    if self._pending and self._pending[0] is msg:
+                        self._pending.popleft()
+                continue
+            except (tf2_ros.LookupException, tf2_ros.ConnectivityException,
+                    tf2_ros.InvalidArgumentException) as exc:
+                # At start-up ground truth often comes before the first odom tf: say so only
+                # when it lasts.
+                now = time.monotonic()
+                self._tf_missing_since = self._tf_missing_since or now
+                if now - self._tf_missing_since > 2.0:
+                    rospy.logwarn_throttle(5.0, "fake_localization: no tf %s -> %s: %s",
+                                           self.odom_frame, self.base_frame, exc)
+                return
+            self._tf_missing_since = None
+            with self._lock:
+                if self._pending and self._pending[0] is msg:
+                    self._pending.popleft()
+            self._update(msg, transform_to_matrix(odom_to_base))
+
+    def _update(self, msg: Odometry, odom_to_base: np.ndarray) -> None:
+        try:
+            ground_truth = pose_to_matrix(msg.pose.pose)
+        except ValueError as exc:
+            rospy.logwarn_throttle(5.0, "fake_localization: ignoring ground truth: %s", exc)
+            return
+        with self._lock:
+            estimate = self.localizer.estimate(ground_truth)
+            map_to_odom = self.localizer.map_to_odom(ground_truth, odom_to_base)
+            self._last_estimate = estimate
+        (tx, ty, tz), (qx, qy, qz, qw) = translation_quaternion(map_to_odom)
+        tf_msg = self._tf
+        tf_msg.header.stamp = msg.header.stamp + self.tolerance
+        tf_msg.transform.translation.x, tf_msg.transform.translation.y = tx, ty
+        tf_msg.transform.translation.z = tz
+        rot = tf_msg.transform.rotation
+        rot.x, rot.y, rot.z, rot.w = qx, qy, qz, qw
+        self.broadcaster.sendTransform(tf_msg)
+        pose_msg = PoseWithCovarianceStamped()
+        pose_msg.header.stamp = msg.header.stamp
+        pose_msg.header.frame_id = self.global_frame
+        pose_msg.pose.pose = matrix_to_pose(estimate)
+        self.pose_pub.publish(pose_msg)
+        cloud = PoseArray()
+        cloud.header = pose_msg.header
+        cloud.poses = [pose_msg.pose.pose]
+        self.cloud_pub.publish(cloud)
+
+    def _initial_pose(self, msg: PoseWithCovarianceStamped) -> None:
+        if msg.header.frame_id != self.global_frame:
+            rospy.logwarn('Frame ID of "initialpose" (%s) is different from the global frame %s',
+                          msg.header.frame_id, self.global_frame)
+        try:
+            pose = pose_to_matrix(msg.pose.pose)
+        except ValueError as exc:
+            rospy.logwarn("fake_localization: ignoring initialpose: %s", exc)
+            return
+        try:  # the latest map -> base, as the real node looks up base_T_map at time 0
+            map_to_base = transform_to_matrix(
+                self.buffer.lookup_transform(self.global_frame, self.base_frame, rospy.Time(0)))
+        except (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException,
+                tf2_ros.InvalidArgumentException):
+            with self._lock:
+                map_to_base = self._last_estimate
+            if map_to_base is None:
+                rospy.logwarn("Failed to lookup transform!")
+                return
+            # Deviation from the real node, which gives up here: our own last estimate is the
+            # same quantity tf would have returned, so use it.
+        with self._lock:
+            self.localizer.set_initial_pose(pose, map_to_base)
+        rospy.loginfo("fake_localization: initial pose set to (%.3f, %.3f)", msg.pose.pose.position.x,
+                      msg.pose.pose.position.y)
+
+
+def main() -> None:
+    """Entry point of ``scripts/fake_localization``."""
+    rospy.init_node("fake_localization")
+    try:
+        FakeLocalizationNode()
+    except ValueError as exc:  # bad ~delta_* parameters
+        rospy.logfatal("fake_localization: %s", exc)
+        raise SystemExit(1) from exc
+    rospy.spin()

@@ -1,0 +1,366 @@
+"""NimbleNav's simulator: stage_ros's role for several TurtleBot3 Burgers on the shared map.
+
+The world is the map the map server serves (``~map_topic``, latched, or the ``~map_service``
+GetMap service); its walls (cells >= ``~occupied_threshold``, and unknown cells while
+``~unknown_is_occupied``) stop the robots and the lidar. Robots come from ``~robots``::
+
+    robots: [{name: turtle_0, x: 1.0, y: 1.0, yaw: 0.0}, {name: turtle_1, x: 2.0, y: 1.0}]
+
+Per robot ``<name>`` (relative to the node's namespace; frames without a leading slash):
+
+* sub ``<name>/cmd_vel`` (geometry_msgs/Twist), clamped to 0.22 m/s and 2.84 rad/s, zeroed
+  after ``~base_watchdog_timeout`` (0.2 s, stage_ros's default) without a command;
+* ``<name>/odom`` (nav_msgs/Odometry, frame ``<name>/odom``, child ``<name>/base_footprint``,
+  pose relative to the start pose, body-frame twist) and tf ``<name>/odom ->
+  <name>/base_footprint`` at ``~odom_rate`` (30 Hz, as TurtleBot3's Gazebo diff drive);
+* ``<name>/base_pose_ground_truth`` (nav_msgs/Odometry, frame ``~world_frame`` = ``map``), same
+  rate: the pose in the map frame, what fake_localization consumes;
+* ``<name>/scan`` (sensor_msgs/LaserScan, frame ``<name>/base_scan``; the LDS-01: 360 beams over
+  [0, 2 pi), 0.12-3.5 m, ``~scan_rate`` 5 Hz; +inf for no return), seeing walls and other robots;
+* ``<name>/joint_states`` (sensor_msgs/JointState for ``<name>/wheel_left_joint`` and
+  ``<name>/wheel_right_joint``, as the project's prefixed URDF names them) at
+  ``~joint_states_rate`` (30 Hz);
+* ``<name>/collisions`` (std_msgs/UInt32, latched): how many times the robot has run into a wall
+  or another robot (each one is also logged as a warning).
+
+Global: ``/clock`` (rosgraph_msgs/Clock) every step when ``/use_sim_time`` is true, starting
+before the map is loaded (the map server waits for it); ``reset_positions`` (std_srvs/Empty).
+With ``~publish_static_frames`` (false) it also sends the Burger's static tf
+``base_footprint -> base_link -> base_scan`` for set-ups without robot_state_publisher.
+Frame names are templates: ``~odom_frame`` ({name}/odom), ``~base_frame``
+({name}/base_footprint), ``~base_link_frame`` ({name}/base_link), ``~scan_frame``
+({name}/base_scan); ``~scan_topic`` (scan) is the per-robot scan topic.
+
+Timing: the world steps at ``~step_rate`` (30 Hz) and, under sim time, runs at
+``~real_time_factor`` (1.0) times real time (0 or less: as fast as it can). Without sim time it
+follows the wall clock. The physics, lidar and collisions live in :mod:`nimblenav.sim`.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+import rospy
+import tf2_ros
+from geometry_msgs.msg import TransformStamped, Twist
+from nav_msgs.msg import OccupancyGrid, Odometry
+from nav_msgs.srv import GetMap
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, LaserScan
+from std_msgs.msg import UInt32
+from std_srvs.srv import Empty, EmptyResponse
+from tf2_msgs.msg import TFMessage
+
+from nimblenav.ros.msg_conv import msg_to_occupancy_map
+from nimblenav.sim.grid import GridMap
+from nimblenav.sim.lidar import LidarConfig
+from nimblenav.sim.world import RobotSpec, World
+
+#: The Burger's fixed frames (turtlebot3_description urdf): footprint -> link -> scan.
+BASE_LINK_Z = 0.010
+SCAN_X, SCAN_Z = -0.032, 0.172
+
+
+def parse_robots(value: Any) -> List[RobotSpec]:
+    """``~robots`` as RobotSpecs; ValueError naming the entry and field that is wrong."""
+    if not isinstance(value, list) or not value:
+        raise ValueError(f"~robots must be a non-empty list of {{name, x, y, yaw}}, got {value!r}")
+    robots = []
+    for i, entry in enumerate(value):
+        if not isinstance(entry, dict) or "name" not in entry:
+            raise ValueError(f"~robots[{i}] must be a dict with at least 'name', got {entry!r}")
+        name = str(entry["name"]).strip("/")
+        if not name or any(c.isspace() for c in name):
+            raise ValueError(f"~robots[{i}].name {entry['name']!r} is not a usable namespace")
+        try:
+            x, y, yaw = (float(entry.get(k, 0.0)) for k in ("x", "y", "yaw"))
+        except (TypeError, ValueError):
+            raise ValueError(f"~robots[{i}] ({name}): x, y and yaw must be numbers, got {entry!r}") from None
+        if not all(math.isfinite(v) for v in (x, y, yaw)):
+            raise ValueError(f"~robots[{i}] ({name}): x, y and yaw must be finite, got {entry!r}")
+        robots.append(RobotSpec(name, x, y, yaw))
+    return robots
+
+
+def _set_pose(pose: Any, x: float, y: float, yaw: float) -> None:
+    pose.position.x, pose.position.y = x, y
+    pose.orientation.z, pose.orientation.w = math.sin(yaw / 2.0), math.cos(yaw / 2.0)
+
+
+class RobotIO:
+    """One robot's publishers and reusable messages (rospy serialises on publish, so reuse is safe)."""
+
+    def __init__(self, name: str, frames: Dict[str, str], world_frame: str, lidar: LidarConfig,
+                 joints: List[str], scan_topic: str) -> None:
+        self.name = name
+        self.odom_pub = rospy.Publisher(f"{name}/odom", Odometry, queue_size=10)
+        self.gt_pub = rospy.Publisher(f"{name}/base_pose_ground_truth", Odometry, queue_size=10)
+        self.scan_pub = rospy.Publisher(f"{name}/{scan_topic}", LaserScan, queue_size=5)
+        self.js_pub = rospy.Publisher(f"{name}/joint_states", JointState, queue_size=10)
+        self.collisions_pub = rospy.Publisher(f"{name}/collisions", UInt32, queue_size=1, latch=True)
+        self.odom = Odometry()
+        self.odom.header.frame_id = frames["odom"]
+        self.odom.child_frame_id = frames["base"]
+        self.gt = Odometry()
+        self.gt.header.frame_id = world_frame
+        self.gt.child_frame_id = frames["base"]
+        self.tf = TransformStamped()
+        self.tf.header.frame_id = frames["odom"]
+        self.tf.child_frame_id = frames["base"]
+        self.js = JointState()
+        self.js.header.frame_id = frames["base"]
+        self.js.name = list(joints)
+        self.scan = LaserScan()
+        self.scan.header.frame_id = frames["scan"]
+        self.scan.angle_min = lidar.angle_min
+        self.scan.angle_max = lidar.angle_max
+        self.scan.angle_increment = lidar.angle_increment
+        self.scan.time_increment = 0.0  # Gazebo's TurtleBot3 lidar: all beams at once
+        self.scan.scan_time = 1.0 / lidar.rate
+        self.scan.range_min = lidar.range_min
+        self.scan.range_max = lidar.range_max
+
+
+class SimulatorNode:
+    """Owns the world, steps it in :meth:`run`, and turns its state into messages."""
+
+    def __init__(self) -> None:
+        self.robots = parse_robots(rospy.get_param("~robots", [{"name": "turtle_0", "x": 0.0, "y": 0.0,
+                                                                 "yaw": 0.0}]))
+        self.step_rate = float(rospy.get_param("~step_rate", 30.0))
+        if not self.step_rate > 0:
+            raise ValueError(f"~step_rate must be positive, got {self.step_rate}")
+        self.dt = 1.0 / self.step_rate
+        self.odom_every = self._every("~odom_rate", 30.0)
+        self.js_every = self._every("~joint_states_rate", 30.0)
+        self.scan_every = self._every("~scan_rate", 5.0)
+        self.lidar = LidarConfig(rate=self.step_rate / self.scan_every)
+        self.use_sim_time = bool(rospy.get_param("/use_sim_time", False))
+        self.rtf = float(rospy.get_param("~real_time_factor", 1.0)) if self.use_sim_time else 1.0
+        self.watchdog = float(rospy.get_param("~base_watchdog_timeout", 0.2))
+        self.world_frame = str(rospy.get_param("~world_frame", "map"))
+        self.occupied_threshold = int(rospy.get_param("~occupied_threshold", 65))
+        self.unknown_is_occupied = bool(rospy.get_param("~unknown_is_occupied", True))
+        templates = {"odom": str(rospy.get_param("~odom_frame", "{name}/odom")),
+                     "base": str(rospy.get_param("~base_frame", "{name}/base_footprint")),
+                     "base_link": str(rospy.get_param("~base_link_frame", "{name}/base_link")),
+                     "scan": str(rospy.get_param("~scan_frame", "{name}/base_scan"))}
+        joints = [str(rospy.get_param("~wheel_left_joint_name", "{name}/wheel_left_joint")),
+                  str(rospy.get_param("~wheel_right_joint_name", "{name}/wheel_right_joint"))]
+        scan_topic = str(rospy.get_param("~scan_topic", "scan"))
+        self.frames = [{k: v.format(name=r.name).lstrip("/") for k, v in templates.items()} for r in self.robots]
+        self.io = [RobotIO(r.name, f, self.world_frame, self.lidar, [j.format(name=r.name) for j in joints],
+                           scan_topic) for r, f in zip(self.robots, self.frames)]
+        self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=10) if self.use_sim_time else None
+        self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=100)
+        self.world: Optional[World] = None
+        self.time = 0.0  # simulated seconds (while waiting for the map, the clock runs on)
+        self.steps = 0
+        self._map_lock = threading.Lock()
+        self._pending_map: Optional[GridMap] = None
+        self._have_map = False  # set once any map arrived: the service is only a fallback
+        self._reset = False
+        if rospy.get_param("~publish_static_frames", False):
+            self._publish_static_frames()
+        self._clock = Clock()
+        for i, robot in enumerate(self.robots):
+            rospy.Subscriber(f"{robot.name}/cmd_vel", Twist, self._cmd_vel, callback_args=i, queue_size=1)
+            self.io[i].collisions_pub.publish(UInt32(0))
+        rospy.Subscriber(str(rospy.get_param("~map_topic", "map")), OccupancyGrid, self._map_msg, queue_size=1)
+        self._map_service = str(rospy.get_param("~map_service", "static_map"))
+        threading.Thread(target=self._map_from_service, daemon=True).start()
+        rospy.Service("reset_positions", Empty, self._reset_positions)
+
+    def _every(self, param: str, default: float) -> int:
+        """Publication period in steps for a rate parameter (the nearest whole number >= 1)."""
+        rate = float(rospy.get_param(param, default))
+        if not rate > 0:
+            raise ValueError(f"{param} must be positive, got {rate}")
+        every = max(1, int(round(self.step_rate / rate)))
+        if abs(self.step_rate / every - rate) > 1e-6:
+            rospy.logwarn("%s = %g Hz is not a divisor of ~step_rate %g Hz: publishing at %g Hz",
+                          param, rate, self.step_rate, self.step_rate / every)
+        return every
+
+    # -- inputs --------------------------------------------------------------------------------
+
+    def _grid(self, msg: OccupancyGrid) -> GridMap:
+        occ = msg_to_occupancy_map(msg)
+        if abs(occ.origin[2]) > 1e-9:
+            rospy.logwarn("map origin yaw %.3f ignored, as costmap_2d ignores it", occ.origin[2])
+        return GridMap.from_occupancy_map(occ, occupied_threshold=self.occupied_threshold,
+                                          unknown_is_occupied=self.unknown_is_occupied)
+
+    def _map_msg(self, msg: OccupancyGrid) -> None:
+        try:
+            grid = self._grid(msg)
+        except ValueError as exc:
+            rospy.logerr("simulator: ignoring a bad map: %s", exc)
+            return
+        with self._map_lock:
+            self._pending_map = grid
+            self._have_map = True
+
+    def _map_from_service(self) -> None:
+        """Fallback when the map topic is silent: ask the GetMap service once it appears."""
+        while not rospy.is_shutdown():
+            with self._map_lock:
+                if self._have_map:
+                    return
+            try:
+                rospy.wait_for_service(self._map_service, timeout=1.0)
+                response = rospy.ServiceProxy(self._map_service, GetMap)()
+            except (rospy.ROSException, rospy.ServiceException):
+                continue
+            except rospy.ROSInterruptException:
+                return
+            with self._map_lock:
+                if self._have_map:  # the topic won the race
+                    return
+            self._map_msg(response.map)
+            return
+
+    def _cmd_vel(self, msg: Twist, i: int) -> None:
+        world = self.world
+        if world is None:
+            return  # no world yet: the robot does not exist
+        try:
+            world.set_command(i, msg.linear.x, msg.angular.z)
+        except ValueError as exc:
+            rospy.logwarn_throttle(5.0, "%s/cmd_vel ignored: %s", self.robots[i].name, exc)
+
+    def _reset_positions(self, _req: Any) -> EmptyResponse:
+        self._reset = True
+        return EmptyResponse()
+
+    def _publish_static_frames(self) -> None:
+        self._static = tf2_ros.StaticTransformBroadcaster()
+        transforms = []
+        for frames in self.frames:
+            for parent, child, x, z in ((frames["base"], frames["base_link"], 0.0, BASE_LINK_Z),
+                                        (frames["base_link"], frames["scan"], SCAN_X, SCAN_Z)):
+                t = TransformStamped()
+                t.header.stamp = rospy.Time(0)
+                t.header.frame_id, t.child_frame_id = parent, child
+                t.transform.translation.x, t.transform.translation.z = x, z
+                t.transform.rotation.w = 1.0
+                transforms.append(t)
+        self._static.sendTransform(transforms)
+
+    # -- the loop ------------------------------------------------------------------------------
+
+    def _take_map(self) -> None:
+        with self._map_lock:
+            grid, self._pending_map = self._pending_map, None
+        if grid is None:
+            return
+        if self.world is None:
+            self.world = World(grid, self.robots, self.dt, watchdog_timeout=self.watchdog, lidar=self.lidar,
+                               start_time=self.time)
+            rospy.loginfo("simulator: world %.1f x %.1f m with %d robots", *grid.size_m, len(self.robots))
+            clear = grid.clearance(self.world.poses[:, :2], float(self.world.radii.max()))
+            for i in np.flatnonzero(clear < self.world.radii):
+                rospy.logwarn("simulator: %s starts overlapping a wall at (%.2f, %.2f)", self.robots[i].name,
+                              *self.world.poses[i, :2])
+        else:
+            self.world.set_map(grid)
+            rospy.loginfo("simulator: map replaced (%d x %d cells)", grid.width, grid.height)
+
+    def _stamp(self) -> rospy.Time:
+        return rospy.Time.from_sec(self.time) if self.use_sim_time else rospy.Time.now()
+
+    def _publish(self, world: World, stamp: rospy.Time) -> None:
+        step = world.steps
+        if step % self.odom_every == 0:
+            odom = world.odom_poses
+            gt = world.poses
+            vel = world.velocities
+            tfs = []
+            for i, io in enumerate(self.io):
+                v, w = float(vel[i, 0]), float(vel[i, 1])
+                ox, oy, oyaw = (float(c) for c in odom[i])
+                for msg, (x, y, yaw) in ((io.odom, (ox, oy, oyaw)), (io.gt, (float(gt[i, 0]), float(gt[i, 1]),
+                                                                             float(gt[i, 2])))):
+                    msg.header.stamp = stamp
+                    _set_pose(msg.pose.pose, x, y, yaw)
+                    msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
+                io.odom_pub.publish(io.odom)
+                io.gt_pub.publish(io.gt)
+                io.tf.header.stamp = stamp
+                io.tf.transform.translation.x, io.tf.transform.translation.y = ox, oy
+                io.tf.transform.rotation.z, io.tf.transform.rotation.w = math.sin(oyaw / 2), math.cos(oyaw / 2)
+                tfs.append(io.tf)
+            self.tf_pub.publish(TFMessage(transforms=tfs))  # one message for all robots
+        if step % self.js_every == 0:
+            pos, vel = world.wheel_positions, world.wheel_velocities
+            for i, io in enumerate(self.io):
+                io.js.header.stamp = stamp
+                io.js.position = [float(pos[i, 0]), float(pos[i, 1])]
+                io.js.velocity = [float(vel[i, 0]), float(vel[i, 1])]
+                io.js_pub.publish(io.js)
+        # Robots take turns: robot i scans on steps i, i + every, ... so the cost is spread.
+        due = [i for i in range(len(self.io)) if (step - i) % self.scan_every == 0]
+        if due:
+            ranges = world.scan(due)
+            for row, i in enumerate(due):
+                io = self.io[i]
+                io.scan.header.stamp = stamp
+                io.scan.ranges = ranges[row].tolist()
+                io.scan_pub.publish(io.scan)
+
+    def _tick(self) -> None:
+        self._take_map()
+        world = self.world
+        if world is not None:
+            if self._reset:
+                self._reset = False
+                world.reset()
+            events = world.step()
+            self.time = world.time
+            for event in events:
+                rospy.logwarn("simulator: %s", event.describe())
+                i = world.index[event.robot]
+                self.io[i].collisions_pub.publish(UInt32(int(world.collision_counts[i])))
+        else:
+            self.steps += 1
+            self.time = self.steps * self.dt
+        stamp = self._stamp()
+        if self.clock_pub is not None:
+            self._clock.clock = stamp
+            self.clock_pub.publish(self._clock)
+        if world is not None:
+            self._publish(world, stamp)
+
+    def run(self) -> None:
+        """Step until shutdown, paced to ``real_time_factor`` x the wall clock."""
+        period = self.dt / self.rtf if self.rtf > 0 else 0.0
+        next_wall = time.monotonic()
+        while not rospy.is_shutdown():
+            self._tick()
+            if period <= 0:
+                continue
+            next_wall += period
+            delay = next_wall - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -0.5:  # far behind: do not try to catch up in a burst
+                rospy.logwarn_throttle(10.0, "simulator: running %.2f s behind real_time_factor %.2f",
+                                       -delay, self.rtf)
+                next_wall = time.monotonic()
+
+
+def main() -> None:
+    """Entry point of ``scripts/simulator``."""
+    rospy.init_node("simulator")
+    try:
+        node = SimulatorNode()
+    except ValueError as exc:
+        rospy.logfatal("simulator: %s", exc)
+        raise SystemExit(1) from exc
+    # Step in a worker thread: rospy's SIGINT handler runs in the main thread and closes every
+    # topic; had it interrupted the loop inside publish(), it would deadlock on that topic's lock.
+    threading.Thread(target=node.run, name="simulator_loop", daemon=True).start()
+    rospy.spin()
