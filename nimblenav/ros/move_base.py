@@ -426,13 +426,13 @@ class MoveBaseNode(ex.Backend):
             for cm in (self.global_cm, self.local_cm):
                 robot = cm.robot_pose()
                 if robot is not None:
-                    targets.append((cm.p.name, cm, robot))
-            for _name, cm, _robot in targets:
+                    targets.append((cm, robot))
+            for cm, _robot in targets:
                 cm.lock.acquire()
             try:
-                clear_costmaps(rec, targets)
+                clear_costmaps(rec, [(cm.p.name, cm.costmap, robot) for cm, robot in targets])
             finally:
-                for _name, cm, _robot in targets:
+                for cm, _robot in targets:
                     cm.lock.release()
         elif rec.kind == "rotate":
             self._rotate(rec)
