@@ -285,6 +285,7 @@ class MavlinkLink:
         if self._thread is not None:
             return
         self._conn = self._open_connection()
+        self._heartbeat_event.clear()
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name=f"mavlink-{self.spec.device}", daemon=True)
         self._thread.start()
@@ -511,9 +512,12 @@ class MavlinkLink:
             else:
                 self._stop.wait(0.05)
             return
-        msg = conn.recv_match(blocking=True, timeout=0.05)
+        msg = conn.recv_match(blocking=True, timeout=0.05)  # socket errors: caught in _run, reopened
         if msg is not None:
-            self._handle(msg, time.monotonic())
+            try:
+                self._handle(msg, time.monotonic())
+            except Exception as exc:  # one odd message is not a reason to drop the connection
+                logger.warning("ignoring %s from the vehicle: %s", msg.get_type(), exc)
         now = time.monotonic()
         if now - self._last_gcs_heartbeat >= 1.0:
             self._last_gcs_heartbeat = now
@@ -612,7 +616,11 @@ class MavlinkLink:
         with self._state_lock:
             waiters = list(self._waiters)
         for waiter in waiters:
-            waiter.offer(msg)
+            try:
+                waiter.offer(msg)
+            except Exception as exc:  # a faulty predicate only fails its own wait
+                logger.warning("waiter for %s failed on %s: %s", sorted(waiter.msg_types), mtype, exc)
+                self.forget(waiter)
 
     def _state_from_heartbeat(self, msg: Any) -> tm.VehicleState:
         return tm.VehicleState(

@@ -225,3 +225,38 @@ def test_missing_key_file_fails_clearly(tmp_path):
 def test_signing_key_must_be_32_bytes():
     with pytest.raises(SigningKeyError, match="32 bytes"):
         SigningConfig(b"short")
+
+
+def test_other_ground_station_is_not_taken_for_the_vehicle(port, eventually):
+    """A GCS heartbeat (MAV_TYPE_GCS) on the same port must not lock the link onto that system."""
+    from nimblenav.uav._mav import mavutil
+
+    other_gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=254)
+    link = MavlinkLink(f"udpin:127.0.0.1:{port}")
+    try:
+        link.open()
+        for _ in range(5):
+            other_gcs.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        with FakeVehicle(f"udpout:127.0.0.1:{port}", heartbeat_hz=HEARTBEAT_HZ, system_id=7):
+            assert link.connect(timeout_s=5.0).mav_type == mavlink.MAV_TYPE_QUADROTOR
+            assert link.target_system == 7
+    finally:
+        link.close()
+        other_gcs.close()
+
+
+def test_stream_rate_zero_leaves_vehicle_rates_alone(port):
+    vehicle = FakeVehicle(f"udpout:127.0.0.1:{port}", heartbeat_hz=HEARTBEAT_HZ, stream_by_default=True)
+    with vehicle, MavlinkLink(f"udpin:127.0.0.1:{port}", stream_rate_hz=0) as link:
+        link.connect(timeout_s=5.0)
+        assert link.wait_message("GLOBAL_POSITION_INT", timeout_s=2.0) is not None  # the vehicle's own rate
+        assert mavlink.MAV_CMD_SET_MESSAGE_INTERVAL not in vehicle.received_commands
+
+
+def test_faulty_waiter_does_not_break_the_link(link, eventually):
+    def broken(_msg):
+        raise RuntimeError("bug in a predicate")
+
+    assert link.wait_message("HEARTBEAT", broken, timeout_s=0.5) is None
+    assert link.wait_message("HEARTBEAT", timeout_s=2.0) is not None
+    assert link.link_up and link.stats.link_losses == 0
