@@ -260,3 +260,12 @@ def test_faulty_waiter_does_not_break_the_link(link, eventually):
     assert link.wait_message("HEARTBEAT", broken, timeout_s=0.5) is None
     assert link.wait_message("HEARTBEAT", timeout_s=2.0) is not None
     assert link.link_up and link.stats.link_losses == 0
+
+
+def test_udpout_link_speaks_first(port, eventually):
+    """With ``udpout:`` the ground station sends first (its heartbeat); a udpin vehicle answers it."""
+    vehicle = FakeVehicle(f"udpin:127.0.0.1:{port}", heartbeat_hz=HEARTBEAT_HZ)
+    with vehicle, MavlinkLink(f"udpout:127.0.0.1:{port}") as link:
+        assert link.connect(timeout_s=5.0).mode == "STABILIZE"
+        commands.set_mode(link, "GUIDED")
+        assert vehicle.mode == "GUIDED"
