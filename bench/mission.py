@@ -1,0 +1,178 @@
+#!/usr/bin/env python3
+"""Benchmark: a shared pool of goals for a fleet on the stand-in stack, through goal_dispatcher.
+
+Builds a 10 m x 8 m arena map (border walls, two pillars) in a temporary folder, launches the
+stand-in stack on its own master (map_server, simulator under sim time, and per robot
+robot_state_publisher, fake_localization and move_base through launch/include/robot.launch),
+then runs ``goal_dispatcher`` one-shot on a pool of ``robots x goals-per-robot`` goals and
+reports the mission's wall time, its simulated time and the dispatcher's CPU use (user + system
+time of its process over its wall time). Ends with one line::
+
+    mission: robots=8 goals=32 succeeded=... wall_s=... dispatcher_cpu_pct=...
+
+Usage: ``python bench/mission.py [--robots 8] [--goals-per-robot 4] [--rtf 1.0] [--timeout 900]``
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from typing import List, Tuple
+
+import numpy as np
+import yaml
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+sys.path.insert(0, ROOT)
+
+from nimblenav.mapping.map_files import grid_from_mask, write_map  # noqa: E402
+
+RESOLUTION = 0.05
+WIDTH_M, HEIGHT_M = 10.0, 8.0
+PILLARS = ((3.3, 4.3), (6.6, 4.3))  # centres of 0.6 m square pillars
+
+
+def arena_map(stem: str) -> str:
+    """Write the arena map; returns its YAML path."""
+    h, w = int(HEIGHT_M / RESOLUTION), int(WIDTH_M / RESOLUTION)
+    free = np.ones((h, w), dtype=bool)  # image order: row 0 at the top
+    wall = 2
+    free[:wall, :] = free[-wall:, :] = False
+    free[:, :wall] = free[:, -wall:] = False
+    for cx, cy in PILLARS:
+        c0, c1 = int((cx - 0.3) / RESOLUTION), int((cx + 0.3) / RESOLUTION)
+        r0, r1 = int((HEIGHT_M - cy - 0.3) / RESOLUTION), int((HEIGHT_M - cy + 0.3) / RESOLUTION)
+        free[r0:r1, c0:c1] = False
+    return write_map(stem, grid_from_mask(free), RESOLUTION)[1]
+
+
+def starts_and_goals(robots: int, per_robot: int) -> Tuple[List[Tuple[float, float, float]], List[dict]]:
+    """Robots in a row along the bottom wall; goals on a grid over the rest of the arena."""
+    xs = np.linspace(1.0, WIDTH_M - 1.0, robots)
+    starts = [(float(x), 0.8, 1.5708) for x in xs]
+    total = robots * per_robot
+    cols = robots
+    rows = int(np.ceil(total / cols))
+    ys = [2.2, 3.2, 5.4, 6.6, 7.2][:rows] if rows <= 5 else list(np.linspace(2.0, HEIGHT_M - 0.8, rows))
+    goals = []
+    for r in range(rows):
+        for c in range(cols):
+            if len(goals) < total:
+                goals.append({"id": f"g{len(goals):02d}", "x": round(float(xs[c]), 3), "y": float(ys[r])})
+    return starts, goals
+
+
+def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: float) -> str:
+    robots = [{"name": f"turtle_{i}", "x": x, "y": y, "yaw": yaw} for i, (x, y, yaw) in enumerate(starts)]
+    parts = ['<launch>', '  <param name="/use_sim_time" value="true"/>',
+             '  <include file="$(find nimblenav)/launch/include/map.launch">',
+             f'    <arg name="map" value="{map_yaml}"/>', '  </include>',
+             '  <node pkg="nimblenav" type="simulator" name="simulator">',
+             f'    <rosparam param="robots">{json.dumps(robots)}</rosparam>',
+             f'    <param name="real_time_factor" value="{rtf}"/>', '  </node>']
+    for robot in robots:
+        parts += ['  <include file="$(find nimblenav)/launch/include/robot.launch">',
+                  f'    <arg name="name" value="{robot["name"]}"/>', '    <arg name="nav" value="lite"/>',
+                  '    <arg name="sim" value="lite"/>', '  </include>']
+    parts.append('</launch>')
+    return "\n".join(parts) + "\n"
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("localhost", 0))
+        return sock.getsockname()[1]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--robots", type=int, default=8)
+    parser.add_argument("--goals-per-robot", type=int, default=4)
+    parser.add_argument("--rtf", type=float, default=1.0, help="simulator real-time factor")
+    parser.add_argument("--timeout", type=float, default=900.0, help="wall-clock limit of the mission (s)")
+    parser.add_argument("--goal-timeout", type=float, default=180.0, help="dispatcher per-goal timeout (sim s)")
+    parser.add_argument("--plan-candidates", type=int, default=0, help="dispatcher ~plan_candidates")
+    parser.add_argument("--keep", action="store_true", help="keep the temporary folder (logs, summary)")
+    args = parser.parse_args()
+
+    tmp = tempfile.mkdtemp(prefix="bench_mission_")
+    map_yaml = arena_map(os.path.join(tmp, "arena"))
+    starts, goals = starts_and_goals(args.robots, args.goals_per_robot)
+    agents = [f"turtle_{i}" for i in range(args.robots)]
+    mission_path = os.path.join(tmp, "mission.yaml")
+    with open(mission_path, "w", encoding="utf-8") as handle:
+        yaml.safe_dump({"name": "bench", "goal_timeout_s": args.goal_timeout, "max_attempts": 2,
+                        "pool": goals}, handle)
+    launch_path = os.path.join(tmp, "stack.launch")
+    with open(launch_path, "w", encoding="utf-8") as handle:
+        handle.write(launch_xml(map_yaml, starts, args.rtf))
+
+    port = free_port()
+    env = dict(os.environ, ROS_MASTER_URI=f"http://localhost:{port}/", ROS_HOME=tmp)
+    log = open(os.path.join(tmp, "stack.log"), "w", encoding="utf-8")  # noqa: SIM115
+    stack = subprocess.Popen(["roslaunch", "--port", str(port), launch_path], env=env, stdout=log,
+                             stderr=subprocess.STDOUT, start_new_session=True)
+    summary_path = os.path.join(tmp, "summary.json")
+    print(f"bench: {args.robots} robots, {len(goals)} goals, stack in {tmp} (master port {port})",
+          file=sys.stderr)
+    code, wall, cpu = 99, 0.0, 0.0
+    try:
+        time.sleep(3.0)  # the master and the launch file's nodes come up
+        cmd = [sys.executable, os.path.join(ROOT, "scripts", "goal_dispatcher"), f"_mission:={mission_path}",
+               f"_agents:=[{','.join(agents)}]", f"_summary_file:={summary_path}", "_server_wait_s:=180.0",
+               f"_plan_candidates:={args.plan_candidates}",
+               f"_mission_timeout_s:={args.timeout}", "_map_wait_s:=60.0"]
+        with open(os.path.join(tmp, "dispatcher.log"), "w", encoding="utf-8") as dlog:
+            start = time.monotonic()
+            proc = subprocess.Popen(cmd, env=env, stdout=dlog, stderr=subprocess.STDOUT)
+            deadline = start + args.timeout + 240.0
+            while True:
+                pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+                if pid:
+                    break
+                if time.monotonic() > deadline:
+                    proc.send_signal(signal.SIGINT)
+                    pid, status, usage = os.wait4(proc.pid, 0)
+                    break
+                time.sleep(0.2)
+            wall = time.monotonic() - start
+            code = os.WEXITSTATUS(status) if os.WIFEXITED(status) else -os.WTERMSIG(status)
+            cpu = usage.ru_utime + usage.ru_stime
+    finally:
+        os.killpg(stack.pid, signal.SIGINT)
+        try:
+            stack.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(stack.pid, signal.SIGKILL)
+        log.close()
+
+    succeeded, mission_wall, dropped = 0, float("nan"), []
+    if os.path.exists(summary_path):
+        with open(summary_path, encoding="utf-8") as handle:
+            summary = json.load(handle)
+        succeeded = summary.get("goals_succeeded", 0)
+        mission_wall = summary.get("wall_s", float("nan"))
+        dropped = summary.get("dropped_agents", [])
+        for goal in summary.get("goals", []):
+            if goal.get("result") != "SUCCEEDED":
+                print(f"  {goal['goal']}: {goal['result']} by {goal['agent']} ({goal.get('text')})", file=sys.stderr)
+    print(f"dispatcher exit code {code}; mission time {mission_wall} s (sim); dropped agents {dropped}; "
+          f"dispatcher CPU {cpu:.1f} s over {wall:.1f} s wall; logs in {tmp}"
+          + ("" if args.keep else " (removed)"))
+    if not args.keep:
+        shutil.rmtree(tmp, ignore_errors=True)
+    cpu_pct = 100.0 * cpu / wall if wall > 0 else float("nan")
+    print(f"mission: robots={args.robots} goals={len(goals)} succeeded={succeeded} wall_s={wall:.1f} "
+          f"dispatcher_cpu_pct={cpu_pct:.1f}")
+    return 0 if succeeded == len(goals) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
