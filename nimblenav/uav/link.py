@@ -259,7 +259,6 @@ class MavlinkLink:
         self.stats = LinkStats()
         self.target_system: int = target_system or 0
         self.target_component: int = 0
-        self._fixed_target = target_system is not None
         self._conn: Any = None
         self._opened_at = 0.0
         self._send_lock = threading.RLock()
@@ -312,7 +311,8 @@ class MavlinkLink:
             self.close()
             raise HeartbeatTimeoutError(f"no vehicle heartbeat on {self.spec.device} within {timeout_s:g} s{hint}")
         state = self.telemetry().state
-        assert state is not None  # set by the heartbeat that released the wait
+        if state is None:  # cannot happen: the heartbeat that released the wait set it
+            raise LinkError("heartbeat received but no vehicle state recorded")
         return state
 
     def close(self) -> None:
