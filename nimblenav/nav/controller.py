@@ -14,9 +14,9 @@ Each cycle, as base_local_planner's TrajectoryPlanner does:
    ``path_distance_bias * path_dist + goal_distance_bias * goal_dist + occdist_scale * max_cost``.
 4. In-place rotations are tried next (preferring the one that faces the goal), then a slow
    escape backwards, as TrajectoryPlanner does.
-5. Within ``xy_goal_tolerance`` the robot stops with its acceleration limits, then turns in place
-   to the goal yaw; the goal is reached when the yaw is within ``yaw_goal_tolerance`` and the
-   robot has stopped (velocities below 0.01).
+5. Within ``xy_goal_tolerance`` the robot stops with its acceleration limits (until its odometry
+   reads below 0.01), then turns in place to the goal yaw; the goal is reached as soon as the yaw
+   is within ``yaw_goal_tolerance`` (TrajectoryPlannerROS's ``reached_goal_``).
 """
 from __future__ import annotations
 
@@ -67,6 +67,7 @@ class TrajectoryPlanner:
         self.global_plan = np.zeros((0, 3))
         self.goal_reached = False
         self.xy_latch = False
+        self.rotating_to_goal = False
         self.escaping = False
         self.escape_origin: Optional[Pose2D] = None
         self.stuck_left = self.stuck_right = False
@@ -154,13 +155,16 @@ class TrajectoryPlanner:
         if self.xy_latch or dist_goal <= p.xy_goal_tolerance:
             if p.latch_xy_goal_tolerance:
                 self.xy_latch = True
-            yaw_err = shortest_angular_distance(robot[2], goal[2])
-            stopped = abs(vx) <= STOPPED_VEL and abs(vth) <= STOPPED_VEL
-            if abs(yaw_err) <= p.yaw_goal_tolerance and stopped:
+            if abs(shortest_angular_distance(robot[2], goal[2])) <= p.yaw_goal_tolerance:
+                # reached_goal_ is set on the yaw alone, the command is zero
+                self.rotating_to_goal = False
+                self.xy_latch = False
                 self.goal_reached = True
                 return ControlResult(ok=True, goal_reached=True, local_plan=plan)
-            if not stopped:
+            stopped = abs(vx) <= STOPPED_VEL and abs(vth) <= STOPPED_VEL
+            if not self.rotating_to_goal and not stopped:
                 return self._stop_with_acc_limits(costmap, robot, vx, vth, plan)
+            self.rotating_to_goal = True
             return self._rotate_to_goal(costmap, robot, vth, goal[2], plan)
 
         return self._best_trajectory(costmap, robot, vx, vth, plan, dist_goal)

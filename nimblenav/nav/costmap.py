@@ -148,6 +148,9 @@ class Costmap:
         self.width, self.height = width, height
         default = NO_INFORMATION if self.params.obstacle_track_unknown_space else FREE_SPACE
         self.obstacles = np.full((height, width), default, dtype=np.uint8)
+        # cells inside some past update's bounds: only there does the obstacle layer's max-merge
+        # apply (and turn unknown static cells into the obstacle layer's free value)
+        self.touched = np.zeros((height, width), dtype=bool)
         self.costs = np.full((height, width), default, dtype=np.uint8)
 
     @property
@@ -238,6 +241,10 @@ class Costmap:
         if nr > 0 and nc > 0:
             moved[dst_r0:dst_r0 + nr, dst_c0:dst_c0 + nc] = self.obstacles[src_r0:src_r0 + nr, src_c0:src_c0 + nc]
         self.obstacles = moved
+        touched = np.zeros_like(self.touched)
+        if nr > 0 and nc > 0:
+            touched[dst_r0:dst_r0 + nr, dst_c0:dst_c0 + nc] = self.touched[src_r0:src_r0 + nr, src_c0:src_c0 + nc]
+        self.touched = touched
         self.origin = (self.origin[0] + dx * self.resolution, self.origin[1] + dy * self.resolution)
 
     def _raytrace(self, obs: Observation) -> None:
@@ -293,12 +300,12 @@ class Costmap:
                     self._raytrace(obs)
                 if obs.marking:
                     self._mark(obs)
-                reach = max(obs.raytrace_range, obs.obstacle_range)
-                ox, oy = obs.origin
-                touched.append((ox - reach, oy - reach, ox + reach, oy + reach))
+                touched.append(self._observation_bounds(obs))
             self._clear_footprint(robot)
             r = self.circumscribed_radius
             touched.append((robot[0] - r, robot[1] - r, robot[0] + r, robot[1] + r))
+            for box in touched:
+                self._touch(box)
         self.last_update_robot = robot
         if p.rolling_window or not touched:
             self.update_full()
@@ -307,7 +314,32 @@ class Costmap:
         y0 = min(b[1] for b in touched)
         x1 = max(b[2] for b in touched)
         y1 = max(b[3] for b in touched)
-        self.update_region(x0, y0, x1, y1)
+        # InflationLayer::updateBounds: a changed cell changes costs up to inflation_radius away
+        grow = p.inflation_radius + self.resolution if p.inflation_layer else 0.0
+        self.update_region(x0 - grow, y0 - grow, x1 + grow, y1 + grow)
+
+    def _observation_bounds(self, obs: Observation) -> Tuple[float, float, float, float]:
+        """Box around the sensor origin and its (range-clipped) end points, like updateBounds."""
+        pts = np.asarray(obs.points, dtype=float).reshape(-1, 2)
+        ox, oy = obs.origin
+        if len(pts) == 0:
+            return (ox, oy, ox, oy)
+        vec = pts - (ox, oy)
+        d = np.hypot(vec[:, 0], vec[:, 1])
+        reach = max(obs.raytrace_range, obs.obstacle_range)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            scale = np.where(d > reach, reach / d, 1.0)
+        ends = (ox, oy) + vec * scale[:, None]
+        return (min(ox, ends[:, 0].min()), min(oy, ends[:, 1].min()), max(ox, ends[:, 0].max()),
+                max(oy, ends[:, 1].max()))
+
+    def _touch(self, box: Tuple[float, float, float, float]) -> None:
+        c0 = max(0, int(math.floor((box[0] - self.origin[0]) / self.resolution)))
+        r0 = max(0, int(math.floor((box[1] - self.origin[1]) / self.resolution)))
+        c1 = min(self.width, int(math.floor((box[2] - self.origin[0]) / self.resolution)) + 1)
+        r1 = min(self.height, int(math.floor((box[3] - self.origin[1]) / self.resolution)) + 1)
+        if r0 < r1 and c0 < c1:
+            self.touched[r0:r1, c0:c1] = True
 
     def update_full(self) -> None:
         """Recompute the whole master grid from the layers."""
@@ -332,7 +364,7 @@ class Costmap:
             return static.copy()
         # updateWithMax: an unknown obstacle cell leaves the master alone; an unknown master takes the layer.
         base = static.copy()
-        known = obstacles != NO_INFORMATION
+        known = (obstacles != NO_INFORMATION) & self.touched[r0:r1, c0:c1]
         take = known & ((base == NO_INFORMATION) | (base < obstacles))
         base[take] = obstacles[take]
         return base
@@ -354,6 +386,7 @@ class Costmap:
         """Costmap2DROS::resetLayers: obstacle marks forgotten, static layer re-applied."""
         default = NO_INFORMATION if self.params.obstacle_track_unknown_space else FREE_SPACE
         self.obstacles[:] = default
+        self.touched[:] = False
         self.observations = []
         self.update_full()
 

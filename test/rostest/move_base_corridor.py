@@ -7,8 +7,8 @@ x ~ 3.2-3.3 open for y ~ 2.3-3.0. turtle_0 starts at (1.0, 1.0) facing +x.
 from __future__ import annotations
 
 import math
-import sys
 import os
+import sys
 import unittest
 
 import rospy

@@ -1,0 +1,137 @@
+"""costmap_2d semantics: static layer, inflation formula, marking/clearing, rolling window, footprint."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from nimblenav.nav.costmap import (
+    INSCRIBED_INFLATED_OBSTACLE,
+    LETHAL_OBSTACLE,
+    NO_INFORMATION,
+    Costmap,
+    Observation,
+    inflate,
+    scan_to_points,
+    static_layer_costs,
+    to_occupancy,
+)
+from nimblenav.nav.params import CostmapParams
+
+
+def test_static_layer_values() -> None:
+    data = np.array([0, 50, 99, 100, -1], np.int8)
+    assert static_layer_costs(data).tolist() == [0, 0, 0, 254, 255]
+    assert static_layer_costs(data, track_unknown_space=False).tolist() == [0, 0, 0, 254, 0]
+    assert static_layer_costs(data, trinary_costmap=False).tolist() == [0, 127, 251, 254, 255]
+
+
+@pytest.mark.parametrize("radius, k, inscribed", [(0.55, 10.0, 0.325), (1.0, 3.0, 0.051), (0.3, 5.0, 0.0)])
+def test_inflation_matches_the_formula(radius: float, k: float, inscribed: float) -> None:
+    res = 0.05
+    base = np.zeros((61, 61), np.uint8)
+    base[30, 30] = LETHAL_OBSTACLE
+    out = inflate(base, res, inscribed, radius, k)
+    cell_radius = math.ceil(radius / res)
+    for r in range(61):
+        for c in range(61):
+            d_cells = math.hypot(r - 30, c - 30)
+            d = d_cells * res
+            if d_cells == 0:
+                want = 254
+            elif d_cells > cell_radius:
+                want = 0
+            elif d <= inscribed:
+                want = 253
+            else:
+                want = int(math.floor(252 * math.exp(-k * (d - inscribed))))
+            assert out[r, c] == want, (r, c, d)
+
+
+def test_inflation_keeps_unknown_unless_inscribed() -> None:
+    base = np.full((5, 9), NO_INFORMATION, np.uint8)
+    base[2, 0] = LETHAL_OBSTACLE
+    out = inflate(base, 0.05, 0.06, 0.5, 3.0)
+    assert out[2, 1] == INSCRIBED_INFLATED_OBSTACLE  # within the inscribed radius
+    assert out[2, 5] == NO_INFORMATION  # a lower cost leaves unknown unknown
+    assert inflate(base, 0.05, 0.06, 0.5, 3.0, inflate_unknown=True)[2, 5] < NO_INFORMATION
+
+
+def test_occupancy_translation() -> None:
+    # Costmap2DPublisher: 1 + 97 (i - 1) / 251 for 1..252, 99 inscribed, 100 lethal, -1 unknown
+    assert to_occupancy(np.array([0, 1, 252, 253, 254, 255], np.uint8)).tolist() == [0, 1, 98, 99, 100, -1]
+
+
+def local_params(**kw) -> CostmapParams:
+    p = CostmapParams(name="local_costmap", rolling_window=True, width=3.0, height=3.0, resolution=0.05,
+                      inflation_radius=0.2, cost_scaling_factor=10.0, robot_radius=0.1)
+    for k, v in kw.items():
+        setattr(p, k, v)
+    return p
+
+
+def test_scan_marks_hits_and_clears_the_ray() -> None:
+    cm = Costmap(local_params())
+    cm.update((0.0, 0.0, 0.0))
+    pts, _ = scan_to_points([1.0, math.inf, 0.05], -0.1, 0.1, 0.12, 3.5, (0.0, 0.0, 0.0))
+    assert len(pts) == 1  # inf and below range_min are dropped, like laser_geometry
+    cm.obstacles[cm.world_to_map(0.5, -0.1)[1], cm.world_to_map(0.5, -0.1)[0]] = LETHAL_OBSTACLE  # stale mark
+    cm.add_observation(Observation((0.0, 0.0), pts, 0.0, obstacle_range=3.0, raytrace_range=3.5))
+    cm.update((0.0, 0.0, 0.0))
+    hit = pts[0]
+    assert cm.cost_at(hit[0], hit[1]) == LETHAL_OBSTACLE
+    assert cm.cost_at(0.5, -0.1 * 0.5) != LETHAL_OBSTACLE  # the stale mark on the ray was cleared
+
+
+def test_obstacle_beyond_obstacle_range_is_not_marked() -> None:
+    cm = Costmap(local_params())
+    cm.add_observation(Observation((0.0, 0.0), np.array([[1.2, 0.0]]), 0.0, obstacle_range=1.0, raytrace_range=3.0))
+    cm.update((0.0, 0.0, 0.0))
+    assert cm.cost_at(1.2, 0.0) != LETHAL_OBSTACLE
+
+
+def test_rolling_window_keeps_marks_in_world_coordinates() -> None:
+    cm = Costmap(local_params())
+    cm.add_observation(Observation((0.0, 0.0), np.array([[1.0, 0.5]]), 0.0, obstacle_range=3.0, raytrace_range=3.0))
+    cm.update((0.0, 0.0, 0.0))
+    cm.observations = []
+    cm.update((0.7, 0.2, 0.0))
+    assert cm.origin[0] == pytest.approx(0.7 - 1.5, abs=0.05)
+    assert cm.cost_at(1.0, 0.5) == LETHAL_OBSTACLE
+    cm.update((-1.0, 0.0, 0.0))  # the mark leaves the window and is forgotten
+    cm.update((0.0, 0.0, 0.0))
+    assert cm.cost_at(1.0, 0.5) != LETHAL_OBSTACLE
+
+
+def test_region_update_equals_full_update() -> None:
+    rng = np.random.default_rng(3)
+    p = CostmapParams(name="global_costmap", static_layer=True, inflation_radius=0.4, cost_scaling_factor=3.0,
+                      robot_radius=0.1)
+    occ = np.where(rng.random((80, 90)) < 0.02, 100, 0).astype(np.int8)
+    occ[rng.random((80, 90)) < 0.02] = -1
+    a, b = Costmap(p), Costmap(p)
+    a.set_static_map(occ.ravel(), 90, 80, 0.05, (-1.0, -2.0))
+    b.set_static_map(occ.ravel(), 90, 80, 0.05, (-1.0, -2.0))
+    pts = rng.uniform([-1.0, -2.0], [3.5, 2.0], size=(40, 2))
+    obs = Observation((1.0, 0.0), pts, 0.0, obstacle_range=2.0, raytrace_range=2.5)
+    a.add_observation(obs)
+    a.update((1.0, 0.0, 0.0))  # region update
+    b.add_observation(obs)
+    b._raytrace(obs)
+    b._mark(obs)
+    b._clear_footprint((1.0, 0.0, 0.0))
+    b.touched[:] = a.touched
+    b.update_full()
+    assert np.array_equal(a.costs, b.costs)
+
+
+def test_footprint_cost_flags_a_lethal_outline() -> None:
+    p = local_params(footprint=[(-0.1, -0.1), (-0.1, 0.1), (0.1, 0.1), (0.1, -0.1)], inflation_radius=0.0)
+    cm = Costmap(p)
+    cm.update((0.0, 0.0, 0.0))
+    cm.obstacles[cm.world_to_map(0.3, 0.0)[1], cm.world_to_map(0.3, 0.0)[0]] = LETHAL_OBSTACLE
+    cm.update_full()
+    costs = cm.footprint_cells_cost(np.array([[0.0, 0.0, 0.0], [0.22, 0.0, 0.0], [0.0, 0.0, 0.7]]))
+    assert costs[0] >= 0 and costs[1] == -1 and costs[2] >= 0
+    assert cm.footprint_cells_cost(np.array([[5.0, 5.0, 0.0]]))[0] == -1  # off the map

@@ -1,0 +1,135 @@
+"""navfn-like planner: optimal against a brute-force Dijkstra, navfn's costs, checks and tolerance search."""
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+import pytest
+
+from nimblenav.nav.costmap import Costmap
+from nimblenav.nav.params import CostmapParams, NavfnParams
+from nimblenav.nav.planner import (
+    NavfnPlanner,
+    make_plan_with_tolerance,
+    navfn_cost_grid,
+    path_cost,
+    plan_cells,
+    tolerance_candidates,
+)
+
+
+def brute_force(cost: np.ndarray, start, goal) -> float:
+    """Reference Dijkstra over the 8-connected grid, edge = mean cell cost x step length."""
+    h, w = cost.shape
+    best = np.full((h, w), math.inf)
+    best[start] = 0.0
+    heap = [(0.0, start)]
+    while heap:
+        d, (r, c) = heapq.heappop(heap)
+        if d > best[r, c]:
+            continue
+        if (r, c) == goal:
+            return d
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                nr, nc = r + dr, c + dc
+                if (dr or dc) and 0 <= nr < h and 0 <= nc < w and math.isfinite(cost[nr, nc]):
+                    nd = d + 0.5 * (cost[r, c] + cost[nr, nc]) * math.hypot(dr, dc)
+                    if nd < best[nr, nc]:
+                        best[nr, nc] = nd
+                        heapq.heappush(heap, (nd, (nr, nc)))
+    return math.inf
+
+
+def random_costs(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
+    costs = rng.integers(0, 200, size=(h, w)).astype(np.uint8)
+    costs[rng.random((h, w)) < 0.25] = 254
+    costs[rng.random((h, w)) < 0.05] = 255
+    return costs
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_plan_is_optimal_against_brute_force(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    grid = navfn_cost_grid(random_costs(rng, 14, 17), allow_unknown=bool(seed % 2))
+    free = np.argwhere(np.isfinite(grid))
+    start, goal = (tuple(free[i]) for i in rng.choice(len(free), 2, replace=False))
+    ref = brute_force(grid, start, goal)
+    cells = plan_cells(grid, start, goal, coarse_factor=0)
+    if not math.isfinite(ref):
+        assert cells is None
+        return
+    assert cells is not None
+    assert tuple(cells[0]) == start and tuple(cells[-1]) == goal
+    assert np.all(np.abs(np.diff(cells, axis=0)) <= 1)  # 8-connected steps
+    assert path_cost(grid, cells) == pytest.approx(ref, rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_coarse_to_fine_finds_a_path_whenever_one_exists(seed: int) -> None:
+    rng = np.random.default_rng(100 + seed)
+    costs = np.zeros((40, 40), np.uint8)
+    for _ in range(12):
+        r, c = rng.integers(0, 38, 2)
+        costs[r:r + rng.integers(1, 14), c:c + 2] = 254
+    grid = navfn_cost_grid(costs)
+    free = np.argwhere(np.isfinite(grid))
+    start, goal = (tuple(free[i]) for i in rng.choice(len(free), 2, replace=False))
+    ref = brute_force(grid, start, goal)
+    cells = plan_cells(grid, start, goal, coarse_factor=4)
+    assert (cells is None) == (not math.isfinite(ref))
+    if cells is not None:
+        got = path_cost(grid, cells)
+        assert got >= ref * (1 - 1e-9)
+        assert got <= ref * 1.25  # the corridor keeps it close to optimal
+
+
+def test_navfn_cost_translation() -> None:
+    c = np.array([[0, 100, 252, 253, 254, 255]], np.uint8)
+    assert navfn_cost_grid(c, True).tolist() == [[50, 130, 251, math.inf, math.inf, 253]]
+    assert navfn_cost_grid(c, False)[0, 5] == math.inf
+
+
+def corridor_costmap() -> Costmap:
+    p = CostmapParams(name="global_costmap", static_layer=True, inflation_radius=0.3, cost_scaling_factor=10.0,
+                      footprint=[(-0.1, -0.1), (-0.1, 0.1), (0.1, 0.1), (0.1, -0.1)])
+    occ = np.zeros((40, 60), np.int8)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 100
+    occ[:30, 30] = 100           # a wall with a gap at the top
+    occ[35:38, 45:48] = -1       # an unknown patch
+    cm = Costmap(p)
+    cm.set_static_map(occ.ravel(), 60, 40, 0.05, (0.0, 0.0))
+    return cm
+
+
+def test_make_plan_goes_round_the_wall_and_never_through_it() -> None:
+    cm = corridor_costmap()
+    res = NavfnPlanner(NavfnParams()).make_plan(cm, (0.5, 0.5, 0.0), (2.5, 0.5, 1.0))
+    assert res.ok, res.reason
+    assert res.poses[0, :2].tolist() == [0.5, 0.5] and res.poses[-1].tolist() == [2.5, 0.5, 1.0]
+    for x, y, _ in res.poses:
+        assert cm.cost_at(x, y) < 253
+    assert res.poses[:, 1].max() > 1.5  # it went up through the gap
+    steps = np.hypot(*np.diff(res.poses[:, :2], axis=0).T)
+    assert np.all(steps[1:-1] <= 0.05 * 1.01)  # one point per cell (the ends are the exact poses)
+
+
+@pytest.mark.parametrize("goal, words", [((9.0, 0.5), "off the global costmap"), ((1.5, 0.5), "occupied"),
+                                         ((2.3, 1.8), "unknown")])
+def test_make_plan_refuses_bad_goals_with_a_reason(goal, words) -> None:
+    res = NavfnPlanner().make_plan(corridor_costmap(), (0.5, 0.5, 0.0), (goal[0], goal[1], 0.0))
+    assert not res.ok and words in res.reason
+
+
+def test_tolerance_search_order_and_unreachable_goal_appended() -> None:
+    cands = tolerance_candidates(1.0, 1.0, 0.3, 0.05)
+    assert cands[0] == (1.0, 1.0)
+    assert all(abs(x - 1.0) <= 0.3 + 1e-9 and abs(y - 1.0) <= 0.3 + 1e-9 for x, y in cands)
+    rings = [round(max(abs(x - 1.0), abs(y - 1.0)), 6) for x, y in cands[1:]]
+    assert rings == sorted(rings)  # searches outwards, ring by ring
+    cm = corridor_costmap()
+    res = make_plan_with_tolerance(NavfnPlanner(), cm, (0.5, 0.5, 0.0), (1.5, 0.5, 0.0), 0.5)
+    assert res.ok
+    assert res.poses[-1].tolist() == [1.5, 0.5, 0.0]  # the original (unreachable) goal comes last
+    assert cm.cost_at(*res.poses[-2, :2]) < 253
