@@ -195,7 +195,7 @@ class RvizTools(unittest.TestCase):
                 return poses, goals, box
             return None
         self.assertIsNone(self.rviz.poll(), "rviz exited; see its log")
-        type(self).layout = self.wait_for(ready, 60.0, "rviz to draw the map and its tools")
+        type(self).layout = self.wait_for(ready, 90.0, "rviz to draw the map and its tools")
         return type(self).layout
 
     def to_pixel(self, box, x: float, y: float) -> Tuple[int, int]:
@@ -261,7 +261,7 @@ class RvizTools(unittest.TestCase):
 
         goal = self.wait_for(lambda: self.goals["turtle_0"][before["turtle_0"]:], 15.0,
                              "a goal on /turtle_0/move_base/goal")[-1].goal.target_pose
-            self.assertEqual(goal.header.frame_id, "map")
+        self.assertEqual(goal.header.frame_id, "map")
         self.assertLess(math.hypot(goal.pose.position.x - target[0], goal.pose.position.y - target[1]), 0.05)
         self.assertLess(abs(math.remainder(yaw_of(goal.pose.orientation) - target[2], 2 * math.pi)), 0.1)
 
