@@ -55,10 +55,10 @@ def tile_starts(length: int, tile: int, overlap: int, multiple: int = 1) -> List
     line up with the whole image's); the last tile ends exactly at ``length``, which therefore
     must itself be a multiple of ``multiple`` when ``length > tile``.
     """
-    if tile < 1 or overlap < 0 or overlap >= tile:
-        raise ValueError(f"tile_starts: need tile >= 1 and 0 <= overlap < tile, got {tile}, {overlap}")
     if length <= tile:
         return [0]
+    if tile < 1 or overlap < 0 or overlap >= tile:
+        raise ValueError(f"tile_starts: need tile >= 1 and 0 <= overlap < tile, got {tile}, {overlap}")
     if (length - tile) % multiple:
         raise ValueError(f"tile_starts: length - tile ({length - tile}) must be a multiple of {multiple}")
     last = length - tile

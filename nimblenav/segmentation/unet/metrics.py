@@ -199,6 +199,7 @@ class RelaxedBreakeven:
         rc = lambda a: np.cumsum(a[::-1])[::-1]  # noqa: E731  (count with bin >= k)
         pred, near, found = rc(self.pred), rc(self.pred_near_truth), rc(self.truth_found)
         keep = pred > 0
+        keep[0] = False  # level 0 would be "everything is road", not a threshold of the map
         thresholds = np.arange(self.levels, dtype=np.float64)[keep] / self.levels
         precision = near[keep] / pred[keep]
         recall = found[keep] / self.truth if self.truth else np.ones(int(keep.sum()))
@@ -209,6 +210,8 @@ class RelaxedBreakeven:
         if not self.pred.any():
             raise ValueError("RelaxedBreakeven.result: no image was added")
         th, p, r = self.curve()
+        if not len(th):  # every probability below 1 / levels: nothing is ever predicted
+            return Breakeven(0.0, 1.0 / self.levels, 1.0, 0.0 if self.truth else 1.0)
         i = int(np.argmin(np.abs(p - r)))
         return Breakeven(float((p[i] + r[i]) / 2), float(th[i]), float(p[i]), float(r[i]))
 

@@ -24,9 +24,11 @@ def test_output_shape_any_input(base, depth, size):
 
 def test_paper_network_size():
     # 64 -> 1024, depth 4: about 31 M parameters (the paper's network)
-    n = count_parameters(UNet(base=64, depth=4))
+    with torch.device("meta"):  # count without allocating or initialising 31 M weights
+        n = count_parameters(UNet(base=64, depth=4))
+        n32 = count_parameters(UNet(base=32, depth=4))
     assert 30.9e6 < n < 31.2e6
-    assert count_parameters(UNet(base=32, depth=4)) == pytest.approx(n / 4, rel=0.01)
+    assert n32 == pytest.approx(n / 4, rel=0.01)
 
 
 def test_structure_follows_paper():

@@ -1,0 +1,122 @@
+"""Benchmark: the paper's U-Net (base 64, depth 4, ~31 M parameters) on one 512 x 512 image, CPU.
+
+Naive fp32 eager (eval mode, ``torch.no_grad``, NCHW) against the fast path
+(``nimblenav.segmentation.unet.fast.FastUNet``: batch norm folded, channels_last, bf16 autocast
+where the CPU has native bf16, ``inference_mode``), side by side in one run. Runs are
+interleaved (naive, fast, naive, fast, ...) so that load from other processes hits both alike;
+medians are reported. Intermediate variants are timed too, to show where the time goes.
+
+The weights are random (He init) unless ``--checkpoint`` is given: speed does not depend on
+them, and the mask IoU (fast vs fp32 masks, road class) is computed on a generated road scene.
+
+Usage: python bench/unet_inference.py [--repeats 5] [--threads N] [--checkpoint best.pt]
+Ends with: ``unet_inference: naive_ms=... fast_ms=... speedup=... mask_iou=...``
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+from typing import Callable, Dict, List
+
+import torch
+
+from nimblenav.scenes.roads import make_road_scene
+from nimblenav.segmentation.unet.checkpoint import load_model
+from nimblenav.segmentation.unet.data import image_to_tensor
+from nimblenav.segmentation.unet.fast import FastUNet, bf16_supported, fold_batchnorm
+from nimblenav.segmentation.unet.metrics import confusion
+from nimblenav.segmentation.unet.model import UNet, count_parameters
+
+
+def _timed(fn: Callable[[], torch.Tensor]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--size", type=int, default=512)
+    ap.add_argument("--base", type=int, default=64)
+    ap.add_argument("--depth", type=int, default=4)
+    ap.add_argument("--repeats", type=int, default=5, help="timed runs per variant (median reported)")
+    ap.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    ap.add_argument("--checkpoint", help="time a trained checkpoint instead of random weights")
+    ap.add_argument("--no-variants", action="store_true", help="only naive vs fast")
+    args = ap.parse_args()
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    model = load_model(args.checkpoint) if args.checkpoint else UNet(base=args.base, depth=args.depth)
+    model.eval()
+    scene = make_road_scene(args.size, args.size, seed=1)
+    x = image_to_tensor(scene.image)[None]
+    print(
+        f"U-Net {model.config}: {count_parameters(model) / 1e6:.1f} M params, input {tuple(x.shape)}, "
+        f"torch {torch.__version__}, threads {torch.get_num_threads()}, "
+        f"cpu capability {torch.backends.cpu.get_cpu_capability()}, native bf16 {bf16_supported()}, "
+        f"load avg {os.getloadavg()[0]:.1f}"
+    )
+
+    def naive() -> torch.Tensor:
+        with torch.no_grad():
+            return model(x)
+
+    fast_net = FastUNet(model, precision="auto")
+    variants: Dict[str, Callable[[], torch.Tensor]] = {"naive": naive, "fast": lambda: fast_net(x)}
+    if not args.no_variants:
+        folded = fold_batchnorm(model)
+        folded_cl = fold_batchnorm(model).to(memory_format=torch.channels_last)
+        x_cl = x.contiguous(memory_format=torch.channels_last)
+
+        def inference_mode_only() -> torch.Tensor:
+            with torch.inference_mode():
+                return model(x)
+
+        def fold_only() -> torch.Tensor:
+            with torch.inference_mode():
+                return folded(x)
+
+        def fold_cl() -> torch.Tensor:
+            with torch.inference_mode():
+                return folded_cl(x_cl)
+
+        variants.update({"inference_mode": inference_mode_only, "bn_folded": fold_only,
+                         "bn_folded+channels_last": fold_cl})
+        if bf16_supported():
+            def naive_autocast() -> torch.Tensor:
+                with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+                    return model(x)
+
+            jit_net = FastUNet(model, precision="auto", jit=True)
+            variants.update({"bf16_autocast_only": naive_autocast, "fast+torchscript": lambda: jit_net(x)})
+        else:
+            jit_net = FastUNet(model, precision="fp32", jit=True)
+            variants["fast+torchscript"] = lambda: jit_net(x)
+
+    outputs = {name: fn() for name, fn in variants.items()}  # warm-up (oneDNN primitives, traces)
+    times: Dict[str, List[float]] = {name: [] for name in variants}
+    for _ in range(args.repeats):
+        for name, fn in variants.items():
+            times[name].append(_timed(fn))
+    med = {name: statistics.median(ts) * 1000 for name, ts in times.items()}
+
+    ref = outputs["naive"][0, 0].float().numpy() > 0
+    print(f"{'variant':28s} {'median ms':>10s} {'speedup':>8s} {'mask IoU vs fp32':>17s}")
+    for name in variants:
+        mask = outputs[name][0, 0].float().numpy() > 0
+        iou = confusion(mask, ref).iou
+        print(f"{name:28s} {med[name]:10.1f} {med['naive'] / med[name]:8.2f} {iou:17.4f}")
+    fast_mask = outputs["fast"][0, 0].float().numpy() > 0
+    mask_iou = confusion(fast_mask, ref).iou
+    print(f"fast path: {fast_net.describe()}; road fraction {ref.mean():.3f}; load avg {os.getloadavg()[0]:.1f}")
+    print(
+        f"unet_inference: naive_ms={med['naive']:.0f} fast_ms={med['fast']:.0f} "
+        f"speedup={med['naive'] / med['fast']:.2f} mask_iou={mask_iou:.4f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
