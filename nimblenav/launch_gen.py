@@ -32,6 +32,7 @@ import glob
 import math
 import os
 import re
+import shutil
 import sys
 import time
 import xml.dom.minidom
@@ -97,6 +98,7 @@ class FleetConfig:
     rviz: bool = False
     stage_gui: bool = False
     config_dir: str = ""  # navigation YAMLs; empty = the package's config/
+    xacro: str = "xacro"  # see xacro_command()
     env_loader_default: str = field(default=PKG + "/launch/env_loader.sh")
 
 
@@ -231,6 +233,16 @@ def _rospkg_finder(pkg: str) -> bool:
     return True
 
 
+def xacro_command(finder: Optional[Callable[[str], bool]] = None) -> str:
+    """How robot.launch should call xacro: the one on PATH (PyPI xacro in the venv), else Noetic's
+    ROS package (its script lives in lib/xacro, not on PATH), else plain ``xacro``."""
+    if shutil.which("xacro"):
+        return "xacro"
+    if (finder or _rospkg_finder)("xacro"):
+        return "$(find xacro)/xacro"
+    return "xacro"
+
+
 def resolve_nav(nav: str, finder: Optional[Callable[[str], bool]] = None) -> str:
     """``auto`` -> ``ros`` if every real navigation package is installed, else ``lite``."""
     if nav in NAV_STACKS:
@@ -296,6 +308,8 @@ def render_fleet_launch(cfg: FleetConfig, rviz_config: str = "", stage_world: st
         args = {"name": r.name, "nav": cfg.nav, "sim": cfg.sim,
                 "machine": r.name if r.machine is not None else "",
                 "x": f"{r.x:g}", "y": f"{r.y:g}", "yaw": f"{r.yaw:g}"}
+        if cfg.xacro != "xacro":
+            args["xacro"] = cfg.xacro
         if cfg.config_dir:
             args["config_dir"] = cfg.config_dir
         _include(root, PKG + "/launch/include/robot.launch", args)
@@ -491,7 +505,8 @@ def expand(out: str, robots_file: str = "", num_robots: int = 2, map_yaml: str =
         robots = place_robots(occ, num_robots)
     cfg = FleetConfig(robots=robots, map_yaml=os.path.abspath(map_yaml), nav=resolve_nav(nav, finder),
                       sim=sim, rviz=rviz, stage_gui=stage_gui,
-                      config_dir=os.path.abspath(config_dir) if config_dir else "")
+                      config_dir=os.path.abspath(config_dir) if config_dir else "",
+                      xacro=xacro_command(finder))
     stem = os.path.splitext(os.path.abspath(out))[0]
     rviz_path = stem + ".rviz"
     world_path = stem + ".world" if sim == "stage" else ""

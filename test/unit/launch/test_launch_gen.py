@@ -218,3 +218,13 @@ def test_cli_exit_code_on_bad_input(tmp_path, capsys) -> None:
         lg.main(["--out", str(tmp_path / "f.launch"), "--map", ROOM, "--sim", "gazebo"])
     assert info.value.code == 2
     assert "sim must be one of" in capsys.readouterr().err
+
+
+def test_xacro_command(monkeypatch) -> None:
+    monkeypatch.setattr(lg.shutil, "which", lambda name: None)
+    assert lg.xacro_command(lambda pkg: pkg == "xacro") == "$(find xacro)/xacro"
+    assert lg.xacro_command(lambda pkg: False) == "xacro"
+    monkeypatch.setattr(lg.shutil, "which", lambda name: "/venv/bin/xacro")
+    assert lg.xacro_command(lambda pkg: True) == "xacro"
+    cfg = lg.FleetConfig(robots=[lg.RobotSpec("turtle_0", 1, 1)], map_yaml="/m.yaml", xacro="$(find xacro)/xacro")
+    assert '<arg name="xacro" value="$(find xacro)/xacro"/>' in lg.render_fleet_launch(cfg)
