@@ -16,7 +16,10 @@ ROS Parameters:
     ~base_frame (str, "base_footprint"): the robot frame is ``<ns>/<base_frame>``, for the start
         of plans and for straight-line estimates.
     ~server_wait_s (float, 30.0): how long to wait for the move_base servers at start.
-    ~server_lost_s (float, 3.0): no action status for this long means the agent is lost.
+    ~server_lost_s (float, 3.0): the agent is dropped when its move_base has been disconnected
+        (the process is gone: its status topic has no publisher connected) for this long ...
+    ~server_silent_s (float, 30.0): ... or, still connected, has sent no action status for this
+        long (hung). Kept long, because an overloaded machine delays status messages.
     ~map_topic (str, "/map"), ~map_wait_s (float, 10.0), ~check_map (bool, true): refuse goals
         off the map; ~refuse_occupied (bool, false): also refuse goals in occupied cells.
     ~rate_hz (float, 10.0), ~cancel_wait_s (float, 2.0), ~mission_timeout_s (float, 0 = none).
@@ -93,6 +96,7 @@ class DispatcherConfig:
     base_frame: str
     server_wait_s: float
     server_lost_s: float
+    server_silent_s: float
     map_topic: str
     map_wait_s: float
     check_map: bool
@@ -121,6 +125,7 @@ def load_config() -> DispatcherConfig:
         base_frame=str(rospy.get_param("~base_frame", "base_footprint")),
         server_wait_s=float(rospy.get_param("~server_wait_s", 30.0)),
         server_lost_s=float(rospy.get_param("~server_lost_s", 3.0)),
+        server_silent_s=float(rospy.get_param("~server_silent_s", 30.0)),
         map_topic=str(rospy.get_param("~map_topic", "/map")),
         map_wait_s=float(rospy.get_param("~map_wait_s", 10.0)),
         check_map=bool(rospy.get_param("~check_map", True)),
@@ -172,10 +177,11 @@ class Agent:
         self.plan_proxy = rospy.ServiceProxy(self.plan_name, GetPlan) if self.plan_name else None
         self.frame = f"{name}/{cfg.base_frame}"
         self.last_status = None  # ROS time of the last action status message
+        self.last_connected = None  # ROS time its status publisher was last seen connected
         self.last_xy: Optional[Tuple[float, float]] = None
         self.active_token: Optional[int] = None
         self.warned_plan = False
-        self._status_sub = rospy.Subscriber(f"/{name}/{cfg.action_name}/status", GoalStatusArray,
+        self.status_sub = rospy.Subscriber(f"/{name}/{cfg.action_name}/status", GoalStatusArray,
                                             self._on_status, queue_size=1)
 
     def _on_status(self, _msg: GoalStatusArray) -> None:
@@ -271,7 +277,7 @@ class GoalDispatcher:
         ready = [n for n in self.agents if n in up]
         for name, agent in self.agents.items():
             if name in ready:
-                agent.last_status = rospy.get_time()
+                agent.last_status = agent.last_connected = rospy.get_time()
             else:
                 rospy.logerr("%s: no move_base action server at %s within %.0f s: dropped",
                              name, agent.client.action_client.ns, self.cfg.server_wait_s)
@@ -312,16 +318,24 @@ class GoalDispatcher:
 
     def _check_liveness(self) -> None:
         now = rospy.get_time()
+        live = self.scheduler.live_agents()
         for name, agent in self.agents.items():
-            if name not in self.scheduler.live_agents() or agent.last_status is None:
+            if name not in live or agent.last_status is None:
                 continue
-            if now - agent.last_status > self.cfg.server_lost_s:
-                reason = (f"move_base server {agent.client.action_client.ns} silent for "
-                          f"{now - agent.last_status:.1f} s")
-                rospy.logerr("%s: %s: dropped, its goals go to the others", name, reason)
-                agent.client.cancel_goal()  # in case it only stalled: it must not drive on
-                agent.active_token = None
-                self.scheduler.on_agent_lost(name, reason)
+            if agent.status_sub.get_num_connections() > 0:
+                agent.last_connected = now
+            gone = now - (agent.last_connected or agent.last_status)
+            silent = now - agent.last_status
+            if gone > self.cfg.server_lost_s:
+                reason = f"move_base server {agent.client.action_client.ns} gone (disconnected {gone:.1f} s)"
+            elif silent > self.cfg.server_silent_s:
+                reason = f"move_base server {agent.client.action_client.ns} silent for {silent:.1f} s"
+            else:
+                continue
+            rospy.logerr("%s: %s: dropped, its goals go to the others", name, reason)
+            agent.client.cancel_goal()  # in case it only stalled: it must not drive on
+            agent.active_token = None
+            self.scheduler.on_agent_lost(name, reason)
 
     def _execute(self, commands: List[Any]) -> None:
         for cmd in commands:

@@ -32,7 +32,7 @@ class AgentLost(unittest.TestCase):
         self.assertEqual([h["agent"] for h in far["history"]], ["turtle_0", "turtle_1"])
         self.assertEqual(far["history"][0]["outcome"], "AGENT_LOST")
         self.assertEqual(goals["near"]["agent"], "turtle_1")
-        self.assertIn("silent", summary["agents"]["turtle_0"]["reason"])
+        self.assertIn("gone", summary["agents"]["turtle_0"]["reason"])
         # turtle_1 really drove there: its pose is the far goal.
         pose = rospy.wait_for_message("/turtle_1/fake_pose", PoseStamped, timeout=5.0)
         self.assertLess(math.hypot(pose.pose.position.x - 0.0, pose.pose.position.y - 6.0), 0.05)
