@@ -28,6 +28,10 @@ _LOG = logging.getLogger(__name__)
 #: ``cost(agent, goal)``: the planned path length in metres, or None when no plan was found.
 CostFn = Callable[[str, GoalSpec], Optional[float]]
 
+#: ``batch(pairs)``: the costs of many (agent, goal) pairs at once, keyed (agent, goal_id); pairs
+#: left out are planned one by one with the cost function. Lets a node plan agents in parallel.
+BatchCostFn = Callable[[Sequence[Tuple[str, GoalSpec]]], Dict[Tuple[str, str], Optional[float]]]
+
 #: Cost of a pair with no plan: such a goal waits while an agent that might plan it is busy, and is
 #: taken only when nothing plannable is left; move_base then reports why it cannot be reached.
 UNPLANNABLE_COST = 1.0e6
@@ -116,7 +120,8 @@ Command = Union[SendGoal, CancelGoal]
 class SchedulerConfig:
     """Knobs of the scheduler that are not part of the mission file."""
 
-    #: Plan only this many nearest goals (by ``estimate_fn``) per idle agent; 0 plans every pair.
+    #: Plan only this many nearest goals (by ``estimate_fn``) per idle agent, but never fewer than
+    #: the number of idle agents; 0 plans every pair.
     plan_candidates: int = 0
     #: How long a cancelled goal may take to end before its agent is used again anyway.
     cancel_wait_s: float = 2.0
@@ -132,9 +137,11 @@ class MissionScheduler:
 
     def __init__(self, mission: Mission, cost_fn: Optional[CostFn] = None,
                  estimate_fn: Optional[CostFn] = None, clock: Callable[[], float] = time.monotonic,
-                 config: Optional[SchedulerConfig] = None, agents: Optional[Sequence[str]] = None) -> None:
+                 config: Optional[SchedulerConfig] = None, agents: Optional[Sequence[str]] = None,
+                 batch_cost_fn: Optional[BatchCostFn] = None) -> None:
         self.mission = mission
         self.cost_fn = cost_fn
+        self.batch_cost_fn = batch_cost_fn
         self.estimate_fn = estimate_fn
         self.clock = clock
         self.config = config or SchedulerConfig()
@@ -357,6 +364,32 @@ class MissionScheduler:
                 table[tracker.goal_id] = None
         return table[tracker.goal_id]
 
+    def _prefetch(self, pairs: Sequence[Tuple[str, GoalTracker]]) -> None:
+        """Plan every uncached pair in one batch call, so the caller may plan them in parallel."""
+        if self.batch_cost_fn is None or self.cost_fn is None:
+            return
+        missing = []
+        for agent, tracker in pairs:
+            epoch = self.agents[agent].epoch
+            cached_epoch, table = self._costs.get(agent, (-1, {}))
+            if cached_epoch != epoch:
+                table = {}
+                self._costs[agent] = (epoch, table)
+            if tracker.goal_id not in table:
+                missing.append((agent, tracker))
+        if not missing:
+            return
+        try:
+            results = self.batch_cost_fn([(a, t.spec) for a, t in missing])
+        except Exception as exc:  # fall back to one call per pair in _cost
+            _LOG.warning("batch planning of %d pairs failed: %s", len(missing), exc)
+            return
+        for agent, tracker in missing:
+            key = (agent, tracker.goal_id)
+            if key in results:
+                self.plan_calls += 1
+                self._costs[agent][1][tracker.goal_id] = results[key]
+
     def _estimate(self, agent: str, tracker: GoalTracker) -> Optional[float]:
         if self.estimate_fn is None:
             return 0.0
@@ -437,8 +470,11 @@ class MissionScheduler:
                      pool: Sequence[GoalTracker]) -> Tuple[np.ndarray, Dict[Tuple[str, str], Optional[float]]]:
         cost = np.full((len(free), len(pool)), np.inf)
         planned: Dict[Tuple[str, str], Optional[float]] = {}
-        k = self.config.plan_candidates
-        for i, info in enumerate(free):
+        # With at least as many candidates per agent as there are free agents, the candidates alone
+        # always admit a full assignment (Hall's condition), so limiting them never leaves one idle.
+        k = max(self.config.plan_candidates, len(free)) if self.config.plan_candidates > 0 else 0
+        choices = []
+        for info in free:
             eligible = [j for j, t in enumerate(pool) if t.eligible(info.name)]
             chosen = set(eligible)
             estimates: Dict[int, Optional[float]] = {}
@@ -446,6 +482,10 @@ class MissionScheduler:
                 estimates = {j: self._estimate(info.name, pool[j]) for j in eligible}
                 ranked = sorted(eligible, key=lambda j: (estimates[j] is None, estimates[j] or 0.0))
                 chosen = set(ranked[:k])
+            choices.append((eligible, chosen, estimates))
+        self._prefetch([(info.name, pool[j]) for info, (_, chosen, _) in zip(free, choices)
+                        for j in sorted(chosen)])
+        for i, (info, (eligible, chosen, estimates)) in enumerate(zip(free, choices)):
             for j in eligible:
                 if j in chosen:
                     length = self._cost(info.name, pool[j])

@@ -201,8 +201,12 @@ class GoalDispatcher:
         self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
         self.agents: Dict[str, Agent] = {n: Agent(n, cfg) for n in mission.agents}
         self.pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(2, len(self.agents)))
+        # Batches run one worker per agent; their service calls go through self.pool (kept apart,
+        # so a full batch cannot starve the calls it waits for).
+        self.batch_pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(1, len(self.agents)))
         self.scheduler = MissionScheduler(
             mission, cost_fn=self.plan_cost, estimate_fn=self.estimate, clock=rospy.get_time,
+            batch_cost_fn=self.batch_plan_costs,
             config=SchedulerConfig(plan_candidates=cfg.plan_candidates, cancel_wait_s=cfg.cancel_wait_s,
                                    mission_timeout_s=cfg.mission_timeout_s))
         self.lock = threading.Lock()
@@ -254,6 +258,20 @@ class GoalDispatcher:
         if not resp.plan.poses:
             return None
         return path_length(resp.plan.poses)
+
+    def batch_plan_costs(self, pairs: List[Tuple[str, GoalSpec]]) -> Dict[Tuple[str, str], Optional[float]]:
+        """Plan many pairs: each agent's in turn on its own move_base, the agents in parallel."""
+        by_agent: Dict[str, List[GoalSpec]] = {}
+        for name, goal in pairs:
+            by_agent.setdefault(name, []).append(goal)
+
+        def plan_all(name: str) -> Dict[Tuple[str, str], Optional[float]]:
+            return {(name, g.goal_id): self.plan_cost(name, g) for g in by_agent[name]}
+
+        results: Dict[Tuple[str, str], Optional[float]] = {}
+        for future in [self.batch_pool.submit(plan_all, n) for n in by_agent]:
+            results.update(future.result())
+        return results
 
     # --------------------------------------------------------------------- start
     def wait_for_servers(self) -> List[str]:
@@ -422,6 +440,7 @@ class GoalDispatcher:
             rospy.logwarn("shutdown: cancelled the goals of %s", ", ".join(cancelled))
             time.sleep(0.3)  # let the cancel messages leave before the connections close
         self.pool.shutdown(wait=False)
+        self.batch_pool.shutdown(wait=False)
 
 
 def _event_text(event: Dict[str, Any]) -> str:

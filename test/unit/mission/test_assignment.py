@@ -267,3 +267,31 @@ def test_progress_snapshot_counts_states(fakes):
     snap = sched.progress()
     assert snap["goals"] == {"PENDING": 1, "ACTIVE": 2, "SUCCEEDED": 0, "FAILED": 0}
     assert snap["agents"]["r0"]["status"] == "BUSY"
+
+
+def test_batch_planning_is_used_and_gives_the_same_assignment(fakes):
+    pool = [{"id": f"g{i}", "x": x, "y": y} for i, (x, y) in
+            enumerate([(9, 1), (1, 9), (1, 1), (11, 2), (2, 12), (3, 3)])]
+    batches = []
+
+    def batch(pairs):
+        batches.append(len(pairs))
+        return {(a, g.goal_id): world.cost(a, g) for a, g in pairs}
+
+    sched, world, clock = make({"pool": pool}, fakes)
+    sched.batch_cost_fn = batch
+    first = sched.step()
+    assert batches == [18]  # 3 agents x 6 goals in one call
+    assert {(c.agent, c.goal.goal_id) for c in first} == {("r0", "g2"), ("r1", "g0"), ("r2", "g1")}
+    world.handle(first)
+    fakes.run(sched, world, clock)
+    assert sched.succeeded and sched.plan_calls == len(world.cost_calls)
+
+
+def test_few_candidates_still_assign_every_idle_agent(fakes):
+    # Every goal is nearest to r0, yet with plan_candidates=1 all three agents get a goal.
+    pool = [{"id": f"g{i}", "x": 0.5 * i, "y": 0.2} for i in range(5)]
+    sched, world, clock = make({"pool": pool}, fakes, config=SchedulerConfig(plan_candidates=1))
+    first = sched.step()
+    assert sorted(c.agent for c in first) == ["r0", "r1", "r2"]
+    assert len(world.cost_calls) <= 3 * 3
