@@ -2,11 +2,13 @@
 """Suite 3: a goal inside an obstacle is reported ABORTED with its reason; the others complete."""
 from __future__ import annotations
 
+import json
 import unittest
 
 import rospy
 import rostest
 from dispatcher_common import goals_by_id, run_dispatcher
+from std_msgs.msg import String
 
 MISSION = {
     "name": "obstacle", "max_attempts": 1, "goal_timeout_s": 20.0,
@@ -18,6 +20,8 @@ MISSION = {
 
 class ObstacleGoal(unittest.TestCase):
     def test_obstacle_goal_aborted_rest_completes(self):
+        progress = []
+        sub = rospy.Subscriber("/goal_dispatcher/progress", String, lambda m: progress.append(json.loads(m.data)))
         code, log, summary = run_dispatcher(MISSION, {"agents": ["turtle_0", "turtle_1"], "check_map": False,
                                                       "server_wait_s": 20.0}, timeout_s=50.0)
         self.assertIsNotNone(summary, log)
@@ -33,6 +37,14 @@ class ObstacleGoal(unittest.TestCase):
             self.assertEqual(goals[gid]["attempts"], 1)
         self.assertEqual(summary["goals_succeeded"], 4)
         self.assertIn("in_wall: ABORTED", log)
+        # Progress went out on ~progress as it happened: sends, ends, the failure and the end.
+        rospy.sleep(0.5)
+        sub.unregister()
+        kinds = [e["event"] for e in progress]
+        for kind in ("sent", "attempt_end", "goal_failed", "mission_done", "progress"):
+            self.assertIn(kind, kinds)
+        failed = [e for e in progress if e["event"] == "goal_failed"]
+        self.assertEqual([e["goal"] for e in failed], ["in_wall"])
 
 
 if __name__ == "__main__":
