@@ -348,6 +348,7 @@ def _configure_logging() -> None:
 
 
 def _interrupt(signum: int, _frame: object) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: the clean-up that follows must not be cut short
     raise KeyboardInterrupt(f"signal {signum}")
 
 
@@ -505,6 +506,8 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
                              dispatcher_code, problems, timings, nav)
     if code == demo.EXIT_ERROR:  # the stack never reached the mission
         summary["exit_code"] = demo.EXIT_ERROR
+    summary["ros_master_uri"] = env["ROS_MASTER_URI"]  # the demo's own master (stopped by now)
+    summary["logs"] = logs
     traces = demo.build_traces(plans, recordings, mission_summary)
     summary_path, png = demo.write_outputs(opts.out, summary, occ, traces, image)
     for name, robot in summary["robots"].items():

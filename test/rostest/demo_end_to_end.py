@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""rostest node for demo_end_to_end.test: ``run_demo`` in a subprocess, judged by what it leaves.
+
+One goal per robot keeps the run short; everything else is the README's default run.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import unittest
+from typing import List, Optional
+
+import cv2
+import rosgraph
+import roslib.packages
+import rostest
+
+PKG = "nimblenav"
+#: Wall-clock limit for the whole demo (the suite's time-limit is above it).
+DEMO_LIMIT_S = 360
+
+
+def run_demo_executable() -> str:
+    found = roslib.packages.find_node(PKG, "run_demo")
+    if not found:
+        raise RuntimeError("run_demo not found: build the catkin workspace (catkin_make)")
+    return found[0]
+
+
+def processes_using_master(uri: str) -> List[str]:
+    """Command lines of live processes whose environment names ``uri`` as their ROS master."""
+    needle = f"ROS_MASTER_URI={uri}".encode()
+    found = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{pid}/environ", "rb") as handle:
+                env = handle.read().split(b"\0")
+            with open(f"/proc/{pid}/cmdline", "rb") as handle:
+                cmd = handle.read().replace(b"\0", b" ").decode("utf-8", "replace")
+            with open(f"/proc/{pid}/stat", "rb") as handle:
+                zombie = handle.read().rsplit(b")", 1)[1].split()[0] == b"Z"
+        except OSError:
+            continue  # gone, or not ours
+        if needle in env and not zombie:
+            found.append(f"{pid}: {cmd}")
+    return found
+
+
+class DemoEndToEnd(unittest.TestCase):
+    out: Optional[str] = None
+
+    @classmethod
+    def setUpClass(cls) -> None:
+        cls.out = tempfile.mkdtemp(prefix="nimblenav_demo_")
+
+    @classmethod
+    def tearDownClass(cls) -> None:
+        if cls.out and os.path.isdir(cls.out):
+            shutil.rmtree(cls.out, ignore_errors=True)
+
+    def run_demo(self, *args: str, limit: float = DEMO_LIMIT_S) -> subprocess.CompletedProcess:
+        """Run the demo with ``args``; past ``limit`` it gets SIGTERM (it then stops its stack)."""
+        log_path = os.path.join(self.out, f"run_demo_{len(os.listdir(self.out))}.log")
+        with open(log_path, "wb") as log:
+            proc = subprocess.Popen([run_demo_executable(), *args], stdout=log, stderr=subprocess.STDOUT)
+            try:
+                proc.wait(limit)
+            except subprocess.TimeoutExpired:
+                proc.terminate()  # run_demo shuts its master and nodes down on SIGTERM
+                try:
+                    proc.wait(60)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    proc.wait()
+        with open(log_path, encoding="utf-8", errors="replace") as handle:
+            output = handle.read()
+        sys.stdout.write(output)  # kept in the rostest log for whoever debugs a failure
+        return subprocess.CompletedProcess(proc.args, proc.returncode, output)
+
+    def test_1_bad_input_exits_2_before_starting_anything(self) -> None:
+        proc = self.run_demo("--image", "/nonexistent/overhead.png", "--out", os.path.join(self.out, "bad"),
+                             limit=60)
+        self.assertEqual(proc.returncode, 2, proc.stdout)
+        self.assertIn("no such file", proc.stdout)
+
+    def test_2_demo_reaches_every_goal(self) -> None:
+        out = os.path.join(self.out, "demo")
+        proc = self.run_demo("--out", out, "--goals-per-robot", "1", "--timeout", "150",
+                             "--startup-timeout", "120")
+        self.assertEqual(proc.returncode, 0, f"run_demo failed:\n{proc.stdout[-4000:]}")
+        self.assertIn("SUCCEEDED", proc.stdout)
+        for step in range(1, 9):
+            self.assertIn(f"{step}/8 ", proc.stdout, f"progress line for step {step} missing")
+
+        with open(os.path.join(out, "summary.json"), encoding="utf-8") as handle:
+            summary = json.load(handle)
+        self.assertTrue(summary["succeeded"])
+        self.assertEqual(summary["exit_code"], 0)
+        self.assertEqual(summary["failures"], [])
+        self.assertEqual(summary["dispatcher_exit_code"], 0)
+        mission = summary["mission"]
+        self.assertEqual(mission["goals_total"], 2)
+        self.assertEqual(mission["goals_succeeded"], 2)
+        self.assertEqual(sorted(summary["robots"]), ["turtle_0", "turtle_1"])
+        for name, robot in summary["robots"].items():
+            # Each robot really drove (ground truth), planned, and stopped near its goal.
+            self.assertGreater(robot["driven_m"], 0.3, name)
+            self.assertGreaterEqual(len(robot["planned_m"]), 1, name)
+            self.assertLess(robot["final_distance_to_last_goal_m"], 0.3, name)
+        self.assertEqual(summary["map"]["resolution"], 0.05)
+        self.assertLess(abs(summary["map"]["scale_error_pct"]), 10.0)
+
+        picture = cv2.imread(os.path.join(out, "mission.png"))
+        self.assertIsNotNone(picture, "mission.png is missing or not an image")
+        self.assertGreater(picture.shape[1], picture.shape[0])  # three panels side by side
+        for name in ("map.pgm", "map.yaml", "robots.yaml", "mission.yaml", "demo.launch", "overhead.png"):
+            self.assertTrue(os.path.isfile(os.path.join(out, name)), name)
+
+        # Its own master: this suite's master never saw the robots ...
+        ours = rosgraph.Master("/demo_end_to_end")
+        self.assertNotEqual(summary["ros_master_uri"], rosgraph.get_master_uri())
+        self.assertFalse(ours.hasParam("/nimblenav/fleet"))
+        self.assertNotIn("/turtle_0/move_base/goal", [t for t, _ in ours.getPublishedTopics("")])
+        # ... and the demo's master and every node it started are gone.
+        port = int(summary["ros_master_uri"].rsplit(":", 1)[1].strip("/"))
+        with socket.socket() as sock:
+            self.assertNotEqual(sock.connect_ex(("127.0.0.1", port)), 0, "the demo's master still listens")
+        self.assertEqual(processes_using_master(summary["ros_master_uri"]), [])
+
+
+if __name__ == "__main__":
+    rostest.rosrun(PKG, "demo_end_to_end", DemoEndToEnd)
