@@ -284,6 +284,11 @@ class Costmap:
         mask = np.zeros(self.obstacles.shape, dtype=np.uint8)
         cv2.fillConvexPoly(mask, np.round(cells - 0.5).astype(np.int32), 1)
         self.obstacles[mask.astype(bool)] = FREE_SPACE
+        # and every cell the outline check reads, so the robot's own pose is always legal
+        # (costmap_2d clears the outline cells with the same rasterisation footprintCost uses)
+        if len(self.footprint) >= 3:
+            mx, my, inside = self.world_to_cells(transform_points(robot, self._outline(None)))
+            self.obstacles[my[inside], mx[inside]] = FREE_SPACE
 
     def update(self, robot: Pose2D) -> None:
         """One costmap update cycle (UpdateMap): move the window, apply observations, re-inflate.
