@@ -231,6 +231,9 @@ class RvizTools(unittest.TestCase):
     def test_1_pose_estimate_moves_that_robot_only(self) -> None:
         poses, _goals, box = self.ready_screen()
         self.wait_for(lambda: all(ns in self.estimates for ns in ROBOTS), 30.0, "amcl_pose of both robots")
+        # At start-up each estimate is the ground truth (no initial pose given yet).
+        type(self).truth = {ns: (self.estimates[ns].pose.pose.position.x, self.estimates[ns].pose.pose.position.y,
+                                 yaw_of(self.estimates[ns].pose.pose.orientation)) for ns in ROBOTS}
         other_before = self.estimates["turtle_0"].pose.pose
         other_tf = self.base_in_map("turtle_0")
         target = (1.0, 2.5, math.pi / 2)
@@ -252,6 +255,14 @@ class RvizTools(unittest.TestCase):
         for a, b in zip(other_tf, self.base_in_map("turtle_0")):
             self.assertAlmostEqual(a, b, delta=0.01)
 
+        # Put turtle_1's estimate back where the robot really is (the simulator did not move it),
+        # with the same tool, so that its scan lines up with the map again.
+        truth = self.truth["turtle_1"]
+        self.click_and_drag(poses[1], self.to_pixel(box, truth[0], truth[1]), truth[2])
+        self.wait_for(lambda: math.hypot(self.estimates["turtle_1"].pose.pose.position.x - truth[0],
+                                         self.estimates["turtle_1"].pose.pose.position.y - truth[1]) < 0.05,
+                      15.0, "turtle_1's estimate back at its true pose")
+
     def test_2_nav_goal_starts_that_robots_goal(self) -> None:
         _poses, goals, box = self.ready_screen()
         start = self.base_in_map("turtle_0")
@@ -272,7 +283,17 @@ class RvizTools(unittest.TestCase):
         self.wait_for(active, 15.0, "turtle_0's move_base to accept the goal")
         time.sleep(1.0)
         self.assertEqual(len(self.goals["turtle_1"]), before["turtle_1"], "turtle_1 got a goal too")
-        time.sleep(2.0)  # let plans show for the optional screenshot
+
+        # And the other robot's goal tool drives the other robot.
+        start1 = self.base_in_map("turtle_1")
+        target1 = (start1[0] + 1.2, start1[1] + 0.6, 0.0)
+        count0 = len(self.goals["turtle_0"])
+        self.click_and_drag(goals[1], self.to_pixel(box, target1[0], target1[1]), target1[2])
+        goal1 = self.wait_for(lambda: self.goals["turtle_1"][before["turtle_1"]:], 15.0,
+                              "a goal on /turtle_1/move_base/goal")[-1].goal.target_pose
+        self.assertLess(math.hypot(goal1.pose.position.x - target1[0], goal1.pose.position.y - target1[1]), 0.05)
+        self.assertEqual(len(self.goals["turtle_0"]), count0, "turtle_0 got turtle_1's goal")
+        time.sleep(3.0)  # let both plans show for the optional screenshot
 
 
 if __name__ == "__main__":

@@ -187,3 +187,20 @@ def test_bad_robots_file_fails_loading_with_its_reason(tmp_path, config_dir: str
     robots.write_text("robots:\n  - {name: alpha, pose: [100.0, 1.0]}\n")
     with pytest.raises(roslaunch.core.RLException, match="fleet"):
         load(tmp_path, config_dir, robots=str(robots), rviz="false")
+
+
+def test_overhead_image_generates_the_map_first(tmp_path, config_dir: str) -> None:
+    cv2 = pytest.importorskip("cv2")
+    from nimblenav.scenes.arena import make_arena_scene
+
+    image = tmp_path / "overhead.png"
+    cv2.imwrite(str(image), make_arena_scene(640, 384, seed=3).image)
+    cfg = load(tmp_path, config_dir, image=str(image), map_args="--fast", rviz="false", nav="lite")
+    served = nodes_by_name(cfg)["/map_server"].args
+    assert served == str(tmp_path / "generated_map.yaml")
+    assert (tmp_path / "generated_map.pgm").exists()
+    # the robots were placed on the generated map's free space
+    from nimblenav import launch_gen as lg
+    from nimblenav.mapping.map_files import read_map
+
+    lg.check_poses(read_map(served), [lg.RobotSpec(r["name"], r["x"], r["y"]) for r in param(cfg, "/simulator/robots")])
