@@ -21,6 +21,7 @@ from __future__ import annotations
 import copy
 import io
 import os
+import warnings
 from typing import Dict, Tuple
 
 import torch
@@ -111,7 +112,9 @@ class FastUNet(nn.Module):
         key = tuple(x.shape)
         if key not in self._traced:
             # the trace records the padding branch for this shape, hence one trace per shape
-            self._traced[key] = torch.jit.freeze(torch.jit.trace(self.net, x, check_trace=False))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", torch.jit.TracerWarning)
+                self._traced[key] = torch.jit.freeze(torch.jit.trace(self.net, x, check_trace=False))
         return self._traced[key](x)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -147,7 +150,8 @@ def export_torchscript(model: UNet, path: str, height: int = 512, width: int = 5
                 return self.inner(x.to(torch.bfloat16)).float()
             return self.inner(x)
 
-    with torch.inference_mode():
+    with torch.inference_mode(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
         traced = torch.jit.trace(_Wrapped(net, fast.precision == "bf16").eval(), x, check_trace=False)
     buf = io.BytesIO()
     torch.jit.save(traced, buf)
