@@ -109,7 +109,7 @@ def main() -> int:
     mission_path = os.path.join(tmp, "mission.yaml")
     with open(mission_path, "w", encoding="utf-8") as handle:
         yaml.safe_dump({"name": "bench", "goal_timeout_s": args.goal_timeout, "max_attempts": 2,
-                        "pool": goals}, handle)
+                        "max_agents_per_goal": 3, "pool": goals}, handle)
     launch_path = os.path.join(tmp, "stack.launch")
     with open(launch_path, "w", encoding="utf-8") as handle:
         handle.write(launch_xml(map_yaml, starts, args.rtf))
@@ -153,17 +153,20 @@ def main() -> int:
             os.killpg(stack.pid, signal.SIGKILL)
         log.close()
 
-    succeeded, mission_wall, dropped = 0, float("nan"), []
+    succeeded, mission_wall, dropped, plan_calls, attempts = 0, float("nan"), [], 0, 0
     if os.path.exists(summary_path):
         with open(summary_path, encoding="utf-8") as handle:
             summary = json.load(handle)
         succeeded = summary.get("goals_succeeded", 0)
         mission_wall = summary.get("wall_s", float("nan"))
         dropped = summary.get("dropped_agents", [])
+        plan_calls = summary.get("plan_calls", 0)
+        attempts = sum(g.get("attempts", 0) for g in summary.get("goals", []))
         for goal in summary.get("goals", []):
             if goal.get("result") != "SUCCEEDED":
                 print(f"  {goal['goal']}: {goal['result']} by {goal['agent']} ({goal.get('text')})", file=sys.stderr)
-    print(f"dispatcher exit code {code}; mission time {mission_wall} s (sim); dropped agents {dropped}; "
+    print(f"dispatcher exit code {code}; mission time {mission_wall} s (sim); {attempts} goal sends; "
+          f"{plan_calls} make_plan calls; dropped agents {dropped}; "
           f"dispatcher CPU {cpu:.1f} s over {wall:.1f} s wall; logs in {tmp}"
           + ("" if args.keep else " (removed)"))
     if not args.keep:

@@ -216,8 +216,8 @@ class GoalDispatcher:
     def pose_xy(self, agent: Agent) -> Optional[Tuple[float, float]]:
         """The agent's position in the mission frame: tf first, else its last feedback."""
         try:
-            tf = self.tf_buffer.lookup_transform(self.mission.frame_id, agent.frame, rospy.Time(0),
-                                                 rospy.Duration(0.05))
+            # The latest transform, without waiting: a wait would follow sim time, which may stall.
+            tf = self.tf_buffer.lookup_transform(self.mission.frame_id, agent.frame, rospy.Time(0))
             return (tf.transform.translation.x, tf.transform.translation.y)
         except (tf2_ros.LookupException, tf2_ros.ConnectivityException, tf2_ros.ExtrapolationException):
             return agent.last_xy
@@ -391,13 +391,16 @@ class GoalDispatcher:
         last_snapshot = 0.0
         while not rospy.is_shutdown():
             with self.lock:
-                self._drain_inputs()
-                self._check_liveness()
-                self._execute(self.scheduler.step())
-                self._publish_events()
-                if time.monotonic() - last_snapshot >= 1.0:
-                    self._publish_snapshot()
-                    last_snapshot = time.monotonic()
+                try:
+                    self._drain_inputs()
+                    self._check_liveness()
+                    self._execute(self.scheduler.step())
+                    self._publish_events()
+                    if time.monotonic() - last_snapshot >= 1.0:
+                        self._publish_snapshot()
+                        last_snapshot = time.monotonic()
+                except Exception as exc:  # one bad cycle must not end the mission
+                    rospy.logerr_throttle(5.0, f"dispatcher cycle failed: {exc!r}")
                 if self.scheduler.done:
                     break
             try:
