@@ -19,7 +19,6 @@ import math
 from typing import Sequence, Tuple
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 Vector3 = Tuple[float, float, float]
 Quat = Tuple[float, float, float, float]
@@ -32,20 +31,33 @@ def _finite(values: Sequence[float], what: str) -> np.ndarray:
     return arr
 
 
+def _rotation_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
 def transform(translation: Sequence[float], quaternion: Sequence[float]) -> np.ndarray:
     """The 4x4 transform of a translation (x, y, z) and a quaternion (x, y, z, w).
 
     The quaternion is normalised, as tf2's Matrix3x3 does implicitly; a zero-length or
     non-finite one raises ValueError (tf2 would produce garbage or NaNs).
+
+    The conversion is the closed-form one rather than scipy's Rotation: it runs for every
+    ground-truth message of every robot, and Rotation's per-call overhead (validation,
+    orthogonalisation) measured ~10-100x the arithmetic here.
     """
     t = _finite(translation, "translation")
     q = _finite(quaternion, "quaternion")
     if t.shape != (3,) or q.shape != (4,):
         raise ValueError(f"need a 3-vector and a 4-vector (x, y, z, w), got shapes {t.shape}, {q.shape}")
-    if float(np.dot(q, q)) < 1e-12:
+    norm2 = float(np.dot(q, q))
+    if norm2 < 1e-12:
         raise ValueError("quaternion has zero length: it is not a rotation")
     out = np.eye(4)
-    out[:3, :3] = Rotation.from_quat(q).as_matrix()
+    out[:3, :3] = _rotation_matrix(q / math.sqrt(norm2))
     out[:3, 3] = t
     return out
 
@@ -60,12 +72,29 @@ def transform_2d(x: float, y: float, yaw: float) -> np.ndarray:
 
 
 def translation_quaternion(T: np.ndarray) -> Tuple[Vector3, Quat]:
-    """Translation (x, y, z) and unit quaternion (x, y, z, w) of a 4x4 rigid transform."""
-    q = Rotation.from_matrix(T[:3, :3]).as_quat()
-    if q[3] < 0:  # one canonical sign, so equal rotations print equal
-        q = -q
-    t = T[:3, 3]
-    return (float(t[0]), float(t[1]), float(t[2])), (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+    """Translation (x, y, z) and unit quaternion (x, y, z, w, with w >= 0) of a rigid transform.
+
+    Shepperd's method: pick the largest of w, x, y, z to divide by, so it stays accurate for
+    every rotation (scipy's Rotation.from_matrix does the same, with more overhead).
+    """
+    m = T[:3, :3]
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > max(m[0, 0], m[1, 1], m[2, 2]):
+        s = 2.0 * math.sqrt(1.0 + trace)
+        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4)
+    elif m[0, 0] >= m[1, 1] and m[0, 0] >= m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = (s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
+    elif m[1, 1] >= m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = ((m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s)
+    norm = math.sqrt(sum(c * c for c in q))
+    sign = -1.0 if q[3] < 0 else 1.0  # one canonical sign, so equal rotations print equal
+    qx, qy, qz, qw = (float(sign * c / norm) for c in q)
+    return (float(T[0, 3]), float(T[1, 3]), float(T[2, 3])), (qx, qy, qz, qw)
 
 
 def pose_2d(T: np.ndarray) -> Tuple[float, float, float]:

@@ -71,6 +71,7 @@ class FakeLocalizationNode:
                                        float(rospy.get_param("~delta_y", 0.0)),
                                        float(rospy.get_param("~delta_yaw", 0.0)))
         self._lock = threading.Lock()
+        self._drain_lock = threading.Lock()
         self._pending: Deque[Odometry] = collections.deque(maxlen=GROUND_TRUTH_QUEUE)
         self._last_estimate: Optional[np.ndarray] = None
         self._tf_missing_since: Optional[float] = None
@@ -93,7 +94,19 @@ class FakeLocalizationNode:
         self._drain()
 
     def _drain(self) -> None:
-        """Process queued ground truth, oldest first, while tf can place it."""
+        """Process queued ground truth, oldest first, while tf can place it.
+
+        One thread at a time (the subscriber's or the retry timer's): two draining at once
+        would publish the same stamp twice (tf2's TF_REPEATED_DATA).
+        """
+        if not self._drain_lock.acquire(blocking=False):
+            return  # the other thread is draining and will reach the new message
+        try:
+            self._drain_locked()
+        finally:
+            self._drain_lock.release()
+
+    def _drain_locked(self) -> None:
         while True:
             with self._lock:
                 if not self._pending:

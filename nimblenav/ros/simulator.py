@@ -13,8 +13,11 @@ Per robot ``<name>`` (relative to the node's namespace; frames without a leading
 * ``<name>/odom`` (nav_msgs/Odometry, frame ``<name>/odom``, child ``<name>/base_footprint``,
   pose relative to the start pose, body-frame twist) and tf ``<name>/odom ->
   <name>/base_footprint`` at ``~odom_rate`` (30 Hz, as TurtleBot3's Gazebo diff drive);
-* ``<name>/base_pose_ground_truth`` (nav_msgs/Odometry, frame ``~world_frame`` = ``map``), same
-  rate: the pose in the map frame, what fake_localization consumes;
+* ``<name>/base_pose_ground_truth`` (nav_msgs/Odometry, frame ``~world_frame`` = ``map``) at
+  ``~ground_truth_rate`` (default: the odom rate): the pose in the map frame, what
+  fake_localization consumes. fake_localization sends one ``map -> odom`` tf per message, and
+  every tf listener of every robot receives it, so a large fleet may want 10 Hz here (Stage's
+  rate; with transform_tolerance 0.1 s the future-dated tf still covers the gap);
 * ``<name>/scan`` (sensor_msgs/LaserScan, frame ``<name>/base_scan``; the LDS-01: 360 beams over
   [0, 2 pi), 0.12-3.5 m, ``~scan_rate`` 5 Hz; +inf for no return), seeing walls and other robots;
 * ``<name>/joint_states`` (sensor_msgs/JointState for ``<name>/wheel_left_joint`` and
@@ -135,6 +138,7 @@ class SimulatorNode:
             raise ValueError(f"~step_rate must be positive, got {self.step_rate}")
         self.dt = 1.0 / self.step_rate
         self.odom_every = self._every("~odom_rate", 30.0)
+        self.gt_every = self._every("~ground_truth_rate", self.step_rate / self.odom_every)
         self.js_every = self._every("~joint_states_rate", 30.0)
         self.scan_every = self._every("~scan_rate", 5.0)
         self.lidar = LidarConfig(rate=self.step_rate / self.scan_every)
@@ -272,28 +276,33 @@ class SimulatorNode:
     def _stamp(self) -> rospy.Time:
         return rospy.Time.from_sec(self.time) if self.use_sim_time else rospy.Time.now()
 
+    @staticmethod
+    def _fill_odometry(msg: Odometry, stamp: rospy.Time, x: float, y: float, yaw: float,
+                       vel: np.ndarray) -> None:
+        msg.header.stamp = stamp
+        _set_pose(msg.pose.pose, x, y, yaw)
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(vel[0]), float(vel[1])
+
     def _publish(self, world: World, stamp: rospy.Time) -> None:
         step = world.steps
+        vel = world.velocities
         if step % self.odom_every == 0:
             odom = world.odom_poses
-            gt = world.poses
-            vel = world.velocities
             tfs = []
             for i, io in enumerate(self.io):
-                v, w = float(vel[i, 0]), float(vel[i, 1])
                 ox, oy, oyaw = (float(c) for c in odom[i])
-                for msg, (x, y, yaw) in ((io.odom, (ox, oy, oyaw)), (io.gt, (float(gt[i, 0]), float(gt[i, 1]),
-                                                                             float(gt[i, 2])))):
-                    msg.header.stamp = stamp
-                    _set_pose(msg.pose.pose, x, y, yaw)
-                    msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
+                self._fill_odometry(io.odom, stamp, ox, oy, oyaw, vel[i])
                 io.odom_pub.publish(io.odom)
-                io.gt_pub.publish(io.gt)
                 io.tf.header.stamp = stamp
                 io.tf.transform.translation.x, io.tf.transform.translation.y = ox, oy
                 io.tf.transform.rotation.z, io.tf.transform.rotation.w = math.sin(oyaw / 2), math.cos(oyaw / 2)
                 tfs.append(io.tf)
             self.tf_pub.publish(TFMessage(transforms=tfs))  # one message for all robots
+        if step % self.gt_every == 0:
+            gt = world.poses
+            for i, io in enumerate(self.io):
+                self._fill_odometry(io.gt, stamp, float(gt[i, 0]), float(gt[i, 1]), float(gt[i, 2]), vel[i])
+                io.gt_pub.publish(io.gt)
         if step % self.js_every == 0:
             pos, vel = world.wheel_positions, world.wheel_velocities
             for i, io in enumerate(self.io):

@@ -86,3 +86,20 @@ def test_initialpose_with_a_stale_lookup_is_applied_as_the_cpp_does():
 def test_bad_deltas_are_refused():
     with pytest.raises(ValueError, match="delta"):
         loc.FakeLocalizer(delta_x=float("inf"))
+
+
+def test_quaternion_conversions_agree_with_scipy_on_random_rotations():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(7)
+    for q in Rotation.random(200, random_state=rng).as_quat():
+        T = loc.transform((0.0, 0.0, 0.0), q)
+        np.testing.assert_allclose(T[:3, :3], Rotation.from_quat(q).as_matrix(), atol=1e-12)
+        _, back = loc.translation_quaternion(T)
+        want = q if q[3] >= 0 else -q
+        np.testing.assert_allclose(back, want, atol=1e-9)
+    # The branches for w ~ 0 (180-degree turns about each axis).
+    for axis in np.eye(3):
+        q = np.r_[axis, 0.0]
+        _, back = loc.translation_quaternion(loc.transform((0, 0, 0), q))
+        assert abs(abs(np.dot(back, q)) - 1.0) < 1e-12
