@@ -348,7 +348,7 @@ def _rgb(i: int) -> str:
 def _robot_displays(i: int, r: RobotSpec, sim: str) -> Dict[str, Any]:
     ns = "/" + r.name
     node = ns + "/move_base_node"
-    scan = ns + ("/base_scan" if sim == "stage" else "/scan")
+    scan = ns + "/scan"  # under stage: scan_frame_fix's relay of base_scan (tf2-valid frame)
     colour = _rgb(i)
     return {
         "Class": "rviz/Group", "Name": r.name, "Enabled": True, "Displays": [

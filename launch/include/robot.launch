@@ -15,9 +15,11 @@
   <arg name="urdf" default="$(find nimblenav)/urdf/turtlebot3_burger.urdf.xacro"/>
   <arg name="xacro" default="xacro" doc="xacro executable (PyPI xacro, or Noetic's)"/>
   <arg name="config_dir" default="$(find nimblenav)/config"/>
-  <!-- stage_ros publishes base_footprint -> base_link itself, names its laser base_scan with
-       frame base_laser_link; NimbleNav's simulator and the real LDS-01 give scan / base_scan. -->
-  <arg name="scan_topic" default="$(eval 'base_scan' if sim == 'stage' else 'scan')"/>
+  <!-- stage_ros publishes base_footprint -> base_link itself and names its laser base_scan, frame
+       "/<ns>/base_laser_link" (leading slash: tf2 refuses it), so under stage scan_frame_fix
+       relays base_scan to scan with the slash stripped; NimbleNav's simulator and the real
+       LDS-01 give scan / base_scan directly. -->
+  <arg name="scan_topic" default="scan"/>
   <arg name="scan_frame" default="$(eval name + ('/base_laser_link' if sim == 'stage' else '/base_scan'))"/>
   <!-- Real robots have no ground truth: fake_localization then follows their odometry. -->
   <arg name="ground_truth_topic" default="$(eval 'odom' if sim == 'none' else 'base_pose_ground_truth')"/>
@@ -42,6 +44,9 @@
       <remap if="$(eval ground_truth_topic != 'base_pose_ground_truth')"
              from="base_pose_ground_truth" to="$(arg ground_truth_topic)"/>
     </node>
+
+    <node if="$(eval sim == 'stage')" pkg="nimblenav" type="scan_frame_fix" name="scan_frame_fix"
+          machine="$(arg machine)"/>
 
     <include file="$(find nimblenav)/launch/include/navigation.launch">
       <arg name="name" value="$(arg name)"/>

@@ -111,7 +111,9 @@ def test_every_combination(tmp_path, config_dir: str, nav: str, sim: str) -> Non
         assert param(cfg, base + "local_costmap/global_frame") == f"{ns}/odom"
         assert param(cfg, base + "local_costmap/robot_base_frame") == f"{ns}/base_footprint"
         scan_frame = f"{ns}/base_laser_link" if sim == "stage" else f"{ns}/base_scan"
-        scan_topic = "base_scan" if sim == "stage" else "scan"
+        scan_topic = "scan"  # under stage, scan_frame_fix relays base_scan to scan
+        relay = nodes.get(f"/{ns}/scan_frame_fix")
+        assert (relay is not None) is (sim == "stage")
         for costmap in ("global_costmap", "local_costmap"):
             # pre-Hydro observation source "scan" (config/costmap_common_params.yaml)
             assert param(cfg, f"{base}{costmap}/scan/sensor_frame") == scan_frame
