@@ -4,7 +4,9 @@ The world is a 19.2 x 19.2 m map at 0.05 m/cell (a 384 x 384 canvas, the paper's
 with walls, rooms and scattered obstacles; N robots wander (full speed ahead, turning away
 when the scan shows something within 0.5 m ahead), stepped at 30 Hz with 5 Hz scans
 staggered over robots exactly as ``nimblenav.ros.simulator`` does. The real-time factor is
-simulated seconds per wall second. With ``--messages`` it also builds and serialises the ROS
+simulated seconds per CPU second of this process (``time.process_time``): the cost of the
+simulation on one core, which a shared, loaded machine does not distort; the wall-clock figure
+is printed beside it. With ``--messages`` it also builds and serialises the ROS
 messages the node would publish (odom, ground truth, tf, joint states, scans), which is the
 rest of the node's per-tick cost.
 
@@ -112,7 +114,7 @@ def run(n: int, seconds: float, with_messages: bool) -> dict:
     turn = np.zeros(n)
     steps = int(round(seconds * STEP_RATE))
     scan_time = 0.0
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     for _ in range(steps):
         cmd_v = np.where(turn != 0, 0.0, 0.22)
         for i in range(n):
@@ -121,17 +123,18 @@ def run(n: int, seconds: float, with_messages: bool) -> dict:
         due = [i for i in range(n) if (world.steps - i) % SCAN_EVERY == 0]
         ranges = np.empty((0, world.lidar.n_beams), dtype=np.float32)
         if due:
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             ranges = world.scan(due)
-            scan_time += time.perf_counter() - t0
+            scan_time += time.process_time() - t0
             near = np.where(np.isfinite(ranges[:, front]), ranges[:, front], 10.0).min(axis=1) < 0.5
             for row, i in enumerate(due):
                 turn[i] = (1.0 if i % 2 else -1.0) if near[row] else 0.0
         if build is not None:
             build(world, due, ranges)
     wall = time.perf_counter() - start
-    return {"rtf": seconds / wall, "step_ms": 1000 * (wall - scan_time) / steps,
-            "scan_ms": 1000 * scan_time / max(1, steps * n // SCAN_EVERY) ,
+    cpu = time.process_time() - cpu_start
+    return {"rtf": seconds / cpu, "rtf_wall": seconds / wall, "step_ms": 1000 * (cpu - scan_time) / steps,
+            "scan_ms": 1000 * scan_time / max(1, steps * n // SCAN_EVERY),
             "collisions": int(world.collision_counts.sum())}
 
 
@@ -144,7 +147,8 @@ def main() -> None:
     for n in (2, 8, 32):
         r = run(n, args.seconds, args.messages)
         results[n] = r
-        print(f"N={n:2d}: rtf {r['rtf']:7.1f}x  step (physics{' + messages' if args.messages else ''}) "
+        what = "physics + messages" if args.messages else "physics"
+        print(f"N={n:2d}: rtf {r['rtf']:7.1f}x (wall clock {r['rtf_wall']:.1f}x)  step ({what}) "
               f"{r['step_ms']:.3f} ms  scan {r['scan_ms']:.3f} ms/robot  collisions {r['collisions']}")
     print("world: " + " ".join(f"rtf_{n}={results[n]['rtf']:.1f}" for n in (2, 8, 32)))
 
