@@ -20,14 +20,20 @@ SCRIPT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "s
 
 def start_dispatcher(mission: Any, params: Dict[str, Any],
                      name: str = "goal_dispatcher") -> Tuple[subprocess.Popen, str]:
-    """Start the dispatcher on ``mission`` with ``params``; returns the process and its summary path."""
+    """Start the dispatcher on ``mission`` with ``params``; returns the process and its summary path.
+
+    ``mission`` (a dict or YAML text) is written to a file passed as ~mission; with None the
+    parameters must carry it (~mission_yaml).
+    """
     tmp = tempfile.mkdtemp(prefix="dispatcher_test_")
-    mission_path = os.path.join(tmp, "mission.yaml")
-    with open(mission_path, "w", encoding="utf-8") as handle:
-        if isinstance(mission, str):
-            handle.write(mission)
-        else:
-            yaml.safe_dump(mission, handle)
+    mission_path = ""  # None: the mission comes from the parameters (~mission_yaml)
+    if mission is not None:
+        mission_path = os.path.join(tmp, "mission.yaml")
+        with open(mission_path, "w", encoding="utf-8") as handle:
+            if isinstance(mission, str):
+                handle.write(mission)
+            else:
+                yaml.safe_dump(mission, handle)
     summary_path = os.path.join(tmp, "summary.json")
     for key, value in dict(params, mission=mission_path, summary_file=summary_path).items():
         rospy.set_param(f"/{name}/{key}", value)

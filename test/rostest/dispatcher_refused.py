@@ -70,6 +70,17 @@ class Refused(unittest.TestCase):
         self.assertEqual(summary["goals_succeeded"], 1)
         self.assertGreaterEqual(self.goals_received("turtle_0"), 1)
 
+    def test_mission_from_parameters(self):
+        # ~mission_yaml as a structure (rosparam) and as YAML text; the bad one is refused too.
+        params = {"agents": ["turtle_0", "turtle_1"], "server_wait_s": 20.0, "mission_yaml": GOOD}
+        code, log, summary = run_dispatcher(None, params, timeout_s=40.0, name="param_dispatcher")
+        self.assertEqual(code, 0, log)
+        self.assertEqual(summary["source"], "~mission_yaml")
+        params["mission_yaml"] = "pool:\n  - {id: far, x: 1.0, y: 99.0}\n"
+        code, log, summary = run_dispatcher(None, params, timeout_s=40.0, name="param_dispatcher2")
+        self.assertEqual(code, 2, log)
+        self.assertIn("pool[0] (id 'far'): (1, 99) is off the map", log)
+
 
 if __name__ == "__main__":
     rospy.init_node("dispatcher_refused_test")
