@@ -348,7 +348,12 @@ class SimulatorNode:
         period = self.dt / self.rtf if self.rtf > 0 else 0.0
         next_wall = time.monotonic()
         while not rospy.is_shutdown():
-            self._tick()
+            try:
+                self._tick()
+            except Exception as exc:  # one bad tick must not stop the world for every robot
+                if rospy.is_shutdown():  # topics closed under us while shutting down
+                    return
+                rospy.logerr_throttle(5.0, "simulator: tick failed: %r", exc)
             if period <= 0:
                 continue
             next_wall += period
