@@ -66,62 +66,110 @@ def _mcp(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int]) -
 
 def _coarse_corridor(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int],
                      factor: int, margin: int) -> Optional[np.ndarray]:
-    """Boolean fine-grid mask around a path found on a grid ``factor`` times coarser."""
+    """Boolean fine-grid mask around a path found on a grid ``factor`` times coarser.
+
+    A coarse block is passable only when all its cells are (its cost is their mean), so a coarse
+    path always has a fine path inside it; the blocks holding the start and the goal are
+    passable whatever else they hold. None when the coarse grid has no path (narrow passages).
+    """
     h, w = cost_grid.shape
     hc, wc = -(-h // factor), -(-w // factor)
     padded = np.full((hc * factor, wc * factor), np.inf)
     padded[:h, :w] = cost_grid
     blocks = padded.reshape(hc, factor, wc, factor).swapaxes(1, 2).reshape(hc, wc, factor * factor)
-    finite = np.isfinite(blocks)
-    nfree = finite.sum(axis=2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = np.where(finite, blocks, 0.0).sum(axis=2) / nfree
-        # a partly blocked block is dearer, so coarse paths prefer open blocks; a full one is a wall
-        coarse = np.where(nfree > 0, mean * (factor * factor) / np.maximum(nfree, 1), np.inf)
+    coarse = blocks.mean(axis=2)  # inf as soon as one cell is impassable
     cs, cg = (start[0] // factor, start[1] // factor), (goal[0] // factor, goal[1] // factor)
-    coarse[cs] = min(coarse[cs], cost_grid[start]) if np.isfinite(coarse[cs]) else cost_grid[start]
-    coarse[cg] = min(coarse[cg], cost_grid[goal]) if np.isfinite(coarse[cg]) else cost_grid[goal]
+    coarse[cs] = cost_grid[start]
+    coarse[cg] = cost_grid[goal]
     cpath = _mcp(coarse, cs, cg)
     if cpath is None:
         return None
-    cmask = np.zeros((hc, wc), dtype=bool)
-    cmask[cpath[:, 0], cpath[:, 1]] = True
+    cmask = np.zeros((hc, wc), dtype=np.uint8)
+    cmask[cpath[:, 0], cpath[:, 1]] = 1
     if margin > 0:
-        cmask = cv2.dilate(cmask.astype(np.uint8), np.ones((2 * margin + 1, 2 * margin + 1), np.uint8)) > 0
-    return np.repeat(np.repeat(cmask, factor, axis=0), factor, axis=1)[:h, :w]
+        cmask = cv2.dilate(cmask, np.ones((2 * margin + 1, 2 * margin + 1), np.uint8))
+    return np.repeat(np.repeat(cmask > 0, factor, axis=0), factor, axis=1)[:h, :w]
 
 
 def plan_cells(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int],
                coarse_factor: int = 0, corridor_margin: int = 1) -> Optional[np.ndarray]:
     """Least-cost cell path (rows, cols) from ``start`` to ``goal`` on a navfn cost grid, or None."""
-    if coarse_factor and coarse_factor > 1 and min(cost_grid.shape) >= 8 * coarse_factor:
-        mask = _coarse_corridor(cost_grid, start, goal, coarse_factor, corridor_margin)
-        if mask is not None:
-            rows, cols = np.nonzero(mask)
-            r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
-            sub = np.where(mask[r0:r1, c0:c1], cost_grid[r0:r1, c0:c1], np.inf)
-            path = _mcp(sub, (start[0] - r0, start[1] - c0), (goal[0] - r0, goal[1] - c0))
-            if path is not None:
-                return path + (r0, c0)
+    factor = coarse_factor
+    # coarse tiers: factor, factor / 2, ... (a finer tier passes narrower corridors), then exact
+    while factor and factor > 1:
+        if min(cost_grid.shape) >= 8 * factor:
+            mask = _coarse_corridor(cost_grid, start, goal, factor, corridor_margin)
+            if mask is not None:
+                path = _masked_dijkstra(cost_grid, mask, start, goal)
+                if path is not None:
+                    return path
+        factor //= 2
     return _mcp(cost_grid, start, goal)
 
 
-def _line_cells(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    n = int(math.ceil(2 * max(abs(b[0] - a[0]), abs(b[1] - a[1])))) + 1
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    return np.round(a + t * (b - a)).astype(np.int64)
+_OFFSETS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 
 
-def _line_cost(cost_grid: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    cells = _line_cells(a, b)
-    c = cost_grid[cells[:, 0], cells[:, 1]]
-    if not np.all(np.isfinite(c)):
-        return math.inf
-    return float(np.mean(c) * math.hypot(b[0] - a[0], b[1] - a[1]))
+def _masked_dijkstra(cost_grid: np.ndarray, mask: np.ndarray, start: Tuple[int, int],
+                     goal: Tuple[int, int]) -> Optional[np.ndarray]:
+    """Least-cost path inside ``mask`` with MCP_Geometric's metric, on a graph of the masked cells only.
+
+    MCP's set-up cost grows with the whole array (about 13 ms at 384x384); a corridor holds a
+    fraction of the cells, so scipy's C Dijkstra on just those cells is several times faster.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    keep = mask & np.isfinite(cost_grid)
+    if not (keep[start] and keep[goal]):
+        return None
+    rows, cols = np.nonzero(keep)
+    index = np.full(cost_grid.shape, -1, dtype=np.int64)
+    index[rows, cols] = np.arange(len(rows))
+    h, w = cost_grid.shape
+    c = cost_grid[rows, cols]
+    src, dst, wts = [], [], []
+    for dr, dc in _OFFSETS:
+        nr, nc = rows + dr, cols + dc
+        ok = (nr >= 0) & (nr < h) & (nc >= 0) & (nc < w)
+        nbr = np.full(len(rows), -1, dtype=np.int64)
+        nbr[ok] = index[nr[ok], nc[ok]]
+        ok = nbr >= 0
+        src.append(np.nonzero(ok)[0])
+        dst.append(nbr[ok])
+        wts.append(0.5 * (c[ok] + c[nbr[ok]]) * math.hypot(dr, dc))
+    n = len(rows)
+    graph = csr_matrix((np.concatenate(wts), (np.concatenate(src), np.concatenate(dst))), shape=(n, n))
+    g, s = int(index[goal]), int(index[start])
+    dist, pred = dijkstra(graph, directed=True, indices=g, return_predecessors=True, min_only=False)
+    if not np.isfinite(dist[s]):
+        return None
+    order = [s]
+    while order[-1] != g:
+        order.append(int(pred[order[-1]]))
+    k = np.asarray(order)
+    return np.column_stack((rows[k], cols[k]))
 
 
-def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    """Pull the 8-connected path taut: replace stretches by straight lines that cost no more."""
+def _line_costs(cost_grid: np.ndarray, a: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """Straight-line cost from cell ``a`` to each of ``ends`` (K, 2): mean sampled cost x length."""
+    d = ends - a
+    length = np.hypot(d[:, 0], d[:, 1])
+    n = int(math.ceil(2 * np.abs(d).max())) + 1 if len(d) else 1
+    t = np.linspace(0.0, 1.0, n)
+    pts = np.rint(a[None, None, :] + t[None, :, None] * d[:, None, :]).astype(np.int64)
+    c = cost_grid[pts[..., 0], pts[..., 1]]
+    # samples are uniform along each line, so their mean is the line's mean cost
+    return np.where(np.isfinite(c).all(axis=1), c.mean(axis=1) * length, np.inf)
+
+
+def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray, window: int = 24) -> np.ndarray:
+    """Pull the 8-connected path taut: replace stretches by straight lines that cost no more.
+
+    From each kept vertex, every one of the next ``window`` path cells is tried at once (one
+    vectorised line-cost evaluation); the farthest whose straight line costs no more than the
+    path between them becomes the next vertex.
+    """
     cells = np.asarray(cells, dtype=np.int64)
     n = len(cells)
     if n <= 2:
@@ -132,27 +180,12 @@ def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray) -> np.ndarray:
     out = [cells[0]]
     i = 0
     while i < n - 1:
-        # gallop outwards, then bisect, for the farthest j whose straight line is no dearer
-        lo, hi = i + 1, i + 1
-        k = 1
-        while True:
-            j = min(n - 1, i + k * 2)
-            if _line_cost(cost_grid, cells[i], cells[j]) <= (cum[j] - cum[i]) * (1 + 1e-9):
-                lo = j
-                if j == n - 1:
-                    break
-                k *= 2
-            else:
-                hi = j
-                break
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if _line_cost(cost_grid, cells[i], cells[mid]) <= (cum[mid] - cum[i]) * (1 + 1e-9):
-                lo = mid
-            else:
-                hi = mid
-        out.append(cells[lo])
-        i = lo
+        j = np.arange(i + 1, min(n, i + 1 + window))
+        ok = _line_costs(cost_grid, cells[i], cells[j]) <= (cum[j] - cum[i]) * (1 + 1e-9)
+        # the next path cell is always acceptable (a one-step line is that step)
+        nxt = int(j[np.nonzero(ok)[0][-1]]) if ok.any() else i + 1
+        out.append(cells[nxt])
+        i = nxt
     return np.asarray(out, dtype=float)
 
 

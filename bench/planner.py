@@ -1,0 +1,107 @@
+"""Benchmark: the move_base stand-in's global plan (navfn-like, scikit-image MCP) on maze costmaps.
+
+A perfect maze (random depth-first carving) is drawn at 0.05 m/cell with 0.4 m corridors, turned
+into an inflated global costmap with the shipped TurtleBot3 parameters (inflation 1.0 m, scaling
+3.0, Burger footprint), and planned corner to corner: the worst case, the search settles most of
+the free space. Times are the full ``NavfnPlanner.make_plan`` (navfn cost translation, coarse
+corridor search, fine search, smoothing), median of ``--runs``, for the default coarse-to-fine
+search and for the exact full-grid search. Last line:
+``planner: ms_384=... ms_2000=...`` (default search). Target (issue 7): <= 10 ms at 384x384; the
+real navfn answered make_plan on a 384x384 maze in a median 20 ms on these machines.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from typing import Callable, List, Tuple
+
+import numpy as np
+
+from nimblenav.nav.costmap import Costmap
+from nimblenav.nav.params import CostmapParams
+from nimblenav.nav.planner import NavfnPlanner
+
+BURGER = [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
+
+
+def maze_grid(size: int, corridor: int = 8, wall: int = 2, seed: int = 0) -> np.ndarray:
+    """OccupancyGrid values (0 free, 100 wall) of a perfect maze filling ``size`` x ``size`` cells."""
+    rng = np.random.default_rng(seed)
+    pitch = corridor + wall
+    n = (size - wall) // pitch
+    occ = np.full((size, size), 100, np.int8)
+    seen = np.zeros((n, n), bool)
+    stack = [(0, 0)]
+    seen[0, 0] = True
+
+    def carve(r: int, c: int) -> None:
+        occ[wall + r * pitch: wall + r * pitch + corridor, wall + c * pitch: wall + c * pitch + corridor] = 0
+
+    carve(0, 0)
+    while stack:
+        r, c = stack[-1]
+        nbrs = [(r + dr, c + dc) for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))
+                if 0 <= r + dr < n and 0 <= c + dc < n and not seen[r + dr, c + dc]]
+        if not nbrs:
+            stack.pop()
+            continue
+        nr, nc = nbrs[rng.integers(len(nbrs))]
+        seen[nr, nc] = True
+        carve(nr, nc)
+        # open the wall between the two cells
+        r0, r1 = sorted((r, nr))
+        c0, c1 = sorted((c, nc))
+        occ[wall + r0 * pitch: wall + r1 * pitch + corridor, wall + c0 * pitch: wall + c1 * pitch + corridor] = 0
+        stack.append((nr, nc))
+    return occ
+
+
+def costmap_for(size: int) -> Tuple[Costmap, Tuple[float, float, float], Tuple[float, float, float]]:
+    occ = maze_grid(size)
+    p = CostmapParams(name="global_costmap", static_layer=True, footprint=BURGER, inflation_radius=1.0,
+                      cost_scaling_factor=3.0)
+    cm = Costmap(p)
+    cm.set_static_map(occ.ravel(), size, size, 0.05, (0.0, 0.0))
+    free = np.argwhere(cm.costs < 253)
+    start_cell = free[np.argmin(free.sum(axis=1))]
+    goal_cell = free[np.argmax(free.sum(axis=1))]
+    start = (*cm.map_to_world(start_cell[1], start_cell[0]), 0.0)
+    goal = (*cm.map_to_world(goal_cell[1], goal_cell[0]), 0.0)
+    return cm, start, goal
+
+
+def median_ms(fn: Callable[[], object], runs: int) -> float:
+    fn()
+    times: List[float] = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t) * 1e3)
+    return statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=21, help="timed runs per case (median)")
+    ap.add_argument("--runs-2000", type=int, default=5, help="timed runs for the 2000x2000 map")
+    args = ap.parse_args()
+    fast, exact = NavfnPlanner(), NavfnPlanner(coarse_factor=0)
+    results = {}
+    for size, runs in ((384, args.runs), (2000, args.runs_2000)):
+        cm, start, goal = costmap_for(size)
+        plan = fast.make_plan(cm, start, goal)
+        ref = exact.make_plan(cm, start, goal)
+        assert plan.ok and ref.ok, (plan.reason, ref.reason)
+        length = float(np.hypot(*np.diff(plan.poses[:, :2], axis=0).T).sum())
+        ref_length = float(np.hypot(*np.diff(ref.poses[:, :2], axis=0).T).sum())
+        ms_fast = median_ms(lambda cm=cm, s=start, g=goal: fast.make_plan(cm, s, g), runs)
+        ms_exact = median_ms(lambda cm=cm, s=start, g=goal: exact.make_plan(cm, s, g), max(3, runs // 4))
+        results[size] = ms_fast
+        print(f"{size}x{size}: coarse-to-fine {ms_fast:.1f} ms, exact {ms_exact:.1f} ms; path {length:.2f} m "
+              f"(exact search {ref_length:.2f} m), {len(plan.poses)} poses")
+    print(f"planner: ms_384={results[384]:.1f} ms_2000={results[2000]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
