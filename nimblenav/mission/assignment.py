@@ -76,6 +76,7 @@ class AgentStatus(str, Enum):
     IDLE = "IDLE"
     BUSY = "BUSY"
     CANCELLING = "CANCELLING"   # its goal was cancelled; waiting for move_base to let go
+    HELD = "HELD"               # someone else's goal preempted ours: wait until move_base is idle
     DEAD = "DEAD"               # its move_base is gone; dropped for the rest of the mission
 
 
@@ -252,6 +253,13 @@ class MissionScheduler:
                     tracker.fail(now, Outcome.NO_AGENT, f"its agent {agent} was lost: {reason}")
         self._settle(now)
 
+    def on_agent_free(self, agent: str) -> None:
+        """A HELD agent's move_base has no goal running any more: it may be given work again."""
+        info = self.agents.get(agent)
+        if info is not None and info.status is AgentStatus.HELD:
+            self._set_idle(info, self.clock())
+            self._event("agent_free", agent=agent)
+
     def stop(self, reason: str) -> List[CancelGoal]:
         """End the mission now: every unfinished goal is cancelled; returns the cancels to send."""
         now = self.clock()
@@ -321,6 +329,11 @@ class MissionScheduler:
             info.status, info.since = AgentStatus.CANCELLING, now
         else:
             self._set_idle(info, now)
+            if outcome is Outcome.PREEMPTED:
+                # Not ours: an operator (rviz's 2D Nav Goal, move_base_simple/goal) or another
+                # client took the robot. Leave it alone until its move_base is idle again.
+                info.status = AgentStatus.HELD
+                self._event("agent_held", agent=info.name, goal=tracker.goal_id, text=text)
         if outcome is Outcome.SUCCEEDED:
             info.succeeded += 1
         state = tracker.finish(outcome, text, now, self.live_agents(), self.mission.reassign_waypoints)
@@ -457,7 +470,8 @@ class MissionScheduler:
         A goal ``agent`` cannot plan waits for such an agent instead of being sent where move_base
         would only abort it after its patience and recoveries.
         """
-        return any(other.name != agent and other.status in (AgentStatus.BUSY, AgentStatus.CANCELLING)
+        return any(other.name != agent
+                   and other.status in (AgentStatus.BUSY, AgentStatus.CANCELLING, AgentStatus.HELD)
                    and tracker.eligible(other.name) for other in self.agents.values())
 
     def _own_next(self, agent: str) -> Optional[GoalTracker]:

@@ -5,6 +5,12 @@ A thin adapter around :class:`nimblenav.mission.MissionScheduler`: one
 ``<ns>/move_base_node/make_plan``, results and feedback queued from actionlib's threads and fed to
 the scheduler from the main loop, which carries out its commands (send, cancel).
 
+Result handling: SUCCEEDED ends a goal; ABORTED (or the dispatcher's own timeout, after which the
+goal is cancelled) retries it up to the mission's ``max_attempts`` on that robot, then on others;
+PREEMPTED means someone else's goal took the robot (rviz's 2D Nav Goal, another client), so the
+robot is held until its move_base is idle again and the goal is retried; a robot whose move_base
+disappears is dropped and its goals go to the others. On shutdown every running goal is cancelled.
+
 ROS Parameters:
     ~mission (str): path of the mission YAML (see :mod:`nimblenav.mission.model`).
     ~mission_yaml (str or dict): the mission inline, used when ~mission is empty.
@@ -61,6 +67,7 @@ from nav_msgs.srv import GetPlan, GetPlanRequest
 from std_msgs.msg import String
 
 from nimblenav.mission import (
+    AgentStatus,
     CancelGoal,
     GoalSpec,
     MapCheck,
@@ -178,14 +185,17 @@ class Agent:
         self.frame = f"{name}/{cfg.base_frame}"
         self.last_status = None  # ROS time of the last action status message
         self.last_connected = None  # ROS time its status publisher was last seen connected
+        self.busy = False  # does the latest status show any goal (ours or not) still running?
         self.last_xy: Optional[Tuple[float, float]] = None
         self.active_token: Optional[int] = None
         self.warned_plan = False
         self.status_sub = rospy.Subscriber(f"/{name}/{cfg.action_name}/status", GoalStatusArray,
                                             self._on_status, queue_size=1)
 
-    def _on_status(self, _msg: GoalStatusArray) -> None:
+    def _on_status(self, msg: GoalStatusArray) -> None:
         self.last_status = rospy.get_time()
+        # PENDING, ACTIVE, PREEMPTING, RECALLING: move_base is still busy with some goal.
+        self.busy = any(s.status in (0, 1, 6, 7) for s in msg.status_list)
 
 
 class GoalDispatcher:
@@ -335,11 +345,16 @@ class GoalDispatcher:
             self.scheduler.on_result(name, token, outcome, text or "")
 
     def _check_liveness(self) -> None:
+        """Release held agents whose move_base is idle; drop agents whose move_base is gone."""
         now = rospy.get_time()
         live = self.scheduler.live_agents()
         for name, agent in self.agents.items():
             if name not in live or agent.last_status is None:
                 continue
+            info = self.scheduler.agents[name]
+            if info.status is AgentStatus.HELD and agent.last_status > info.since and not agent.busy:
+                rospy.loginfo("%s: move_base is idle again after someone else's goal", name)
+                self.scheduler.on_agent_free(name)
             if agent.status_sub.get_num_connections() > 0:
                 agent.last_connected = now
             gone = now - (agent.last_connected or agent.last_status)

@@ -210,12 +210,33 @@ def test_all_agents_lost_ends_the_mission_failed(fakes):
     assert all(t.state is GoalState.FAILED for t in sched.trackers.values())
 
 
-def test_external_preempt_counts_as_a_try_and_is_retried(fakes):
+def test_external_preempt_holds_the_agent_until_released_then_retries(fakes):
     sched, world, clock = make({"waypoints": {"r0": [{"id": "a", "x": 2, "y": 0}]}}, fakes, agents=("r0",),
                                behaviour=lambda a, g, n: "preempt" if n == 1 else "succeed")
+    for _ in range(4):  # the preempt arrives after 0.5 s
+        world.handle(sched.step())
+        clock.t += 0.25
+        world.tick(sched)
+    assert sched.agents["r0"].status is AgentStatus.HELD
+    for _ in range(8):  # held: nothing is sent while someone else drives the robot
+        assert sched.step() == []
+        clock.t += 0.25
+    sched.on_agent_free("r0")
     fakes.run(sched, world, clock)
     assert sched.succeeded
-    assert [a.outcome for a in sched.trackers["a"].attempts] == [Outcome.PREEMPTED, Outcome.SUCCEEDED]
+    attempts = sched.trackers["a"].attempts
+    assert [a.outcome for a in attempts] == [Outcome.PREEMPTED, Outcome.SUCCEEDED]
+    assert attempts[1].start - attempts[0].end >= 2.0
+    kinds = [e["event"] for e in sched.drain_events()]
+    assert kinds.index("agent_held") < kinds.index("agent_free")
+
+
+def test_pool_goal_preempted_on_one_agent_goes_to_another(fakes):
+    sched, world, clock = make({"pool": [{"id": "p", "x": 1, "y": 0}]}, fakes, agents=("r0", "r1"),
+                               behaviour=lambda a, g, n: "preempt" if a == "r0" else "succeed")
+    fakes.run(sched, world, clock)  # r0 stays HELD (never released), r1 takes the goal
+    assert sched.succeeded
+    assert [a.agent for a in sched.trackers["p"].attempts] == ["r0", "r1"]
 
 
 def test_stop_cancels_every_active_goal(fakes):
