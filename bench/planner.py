@@ -3,11 +3,11 @@
 A perfect maze (random depth-first carving) is drawn at 0.05 m/cell with 0.4 m corridors, turned
 into an inflated global costmap with the shipped TurtleBot3 parameters (inflation 1.0 m, scaling
 3.0, Burger footprint), and planned corner to corner: the worst case, the search settles most of
-the free space. Times are the full ``NavfnPlanner.make_plan`` (navfn cost translation, coarse
-corridor search, fine search, smoothing), median of ``--runs``, for the default coarse-to-fine
-search and for the exact full-grid search. Last line:
-``planner: ms_384=... ms_2000=...`` (default search). Target (issue 7): <= 10 ms at 384x384; the
-real navfn answered make_plan on a 384x384 maze in a median 20 ms on these machines.
+the free space. Times are the full ``NavfnPlanner.make_plan`` (navfn cost translation, search,
+smoothing), median of ``--runs``, for the default exact search and the opt-in coarse-to-fine
+search. Last line: ``planner: ms_384=... ms_2000=...`` (default, exact search).
+Target (issue 7): <= 10 ms at 384x384; the real navfn answered make_plan on a 384x384 maze
+in a median 20 ms on these machines.
 """
 from __future__ import annotations
 
@@ -86,7 +86,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=21, help="timed runs per case (median)")
     ap.add_argument("--runs-2000", type=int, default=5, help="timed runs for the 2000x2000 map")
     args = ap.parse_args()
-    fast, exact = NavfnPlanner(), NavfnPlanner(coarse_factor=0)
+    exact, fast = NavfnPlanner(), NavfnPlanner(coarse_factor=4)
     results = {}
     for size, runs in ((384, args.runs), (2000, args.runs_2000)):
         cm, start, goal = costmap_for(size)
@@ -95,11 +95,11 @@ def main() -> None:
         assert plan.ok and ref.ok, (plan.reason, ref.reason)
         length = float(np.hypot(*np.diff(plan.poses[:, :2], axis=0).T).sum())
         ref_length = float(np.hypot(*np.diff(ref.poses[:, :2], axis=0).T).sum())
+        ms_exact = median_ms(lambda cm=cm, s=start, g=goal: exact.make_plan(cm, s, g), runs)
         ms_fast = median_ms(lambda cm=cm, s=start, g=goal: fast.make_plan(cm, s, g), runs)
-        ms_exact = median_ms(lambda cm=cm, s=start, g=goal: exact.make_plan(cm, s, g), max(3, runs // 4))
-        results[size] = ms_fast
-        print(f"{size}x{size}: coarse-to-fine {ms_fast:.1f} ms, exact {ms_exact:.1f} ms; path {length:.2f} m "
-              f"(exact search {ref_length:.2f} m), {len(plan.poses)} poses")
+        results[size] = ms_exact
+        print(f"{size}x{size}: exact (default) {ms_exact:.1f} ms, path {ref_length:.2f} m, {len(ref.poses)} poses; "
+              f"coarse-to-fine (opt-in) {ms_fast:.1f} ms, path {length:.2f} m")
     print(f"planner: ms_384={results[384]:.1f} ms_2000={results[2000]:.1f}")
 
 

@@ -8,10 +8,13 @@ so the plan is the least-cost 8-connected path; it is then shortened by line-of-
 never raise the path's cost (navfn's gradient descent gives the same kind of smooth path), and
 resampled every cell like navfn's output.
 
-``coarse_factor > 1`` first plans on a grid ``coarse_factor`` times coarser, then searches the
-fine grid only inside a corridor around that coarse path, falling back to the full search when
-the corridor holds no path: a plan is still found whenever one exists, and it is optimal within
-the corridor. This is what makes 384x384 plans take milliseconds.
+``coarse_factor > 1`` (opt-in; the default is the exact search) first plans on a grid
+``coarse_factor`` times coarser whose blocks are passable only when wholly free, then runs scipy's
+Dijkstra on the fine cells of a corridor around that coarse path, trying ``coarse_factor / 2``
+and finally the exact search when a tier has no path: a plan is still found whenever one
+exists, but passages narrower than about two blocks are invisible to the coarse tiers, so the
+plan can detour (seen: +60 % cost on cluttered random grids). It is several times faster on
+large open maps; the benchmark prints both.
 """
 from __future__ import annotations
 
@@ -93,7 +96,10 @@ def _coarse_corridor(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[
 
 def plan_cells(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int],
                coarse_factor: int = 0, corridor_margin: int = 1) -> Optional[np.ndarray]:
-    """Least-cost cell path (rows, cols) from ``start`` to ``goal`` on a navfn cost grid, or None."""
+    """Least-cost cell path (rows, cols) from ``start`` to ``goal`` on a navfn cost grid, or None.
+
+    ``coarse_factor`` 0 is the exact search; see the module docstring for the coarse tiers.
+    """
     factor = coarse_factor
     # coarse tiers: factor, factor / 2, ... (a finer tier passes narrower corridors), then exact
     while factor and factor > 1:
@@ -218,7 +224,7 @@ class PlanResult:
 class NavfnPlanner:
     """``navfn/NavfnROS`` stand-in: ``make_plan(costmap, start, goal)`` with navfn's checks and texts."""
 
-    def __init__(self, params: Optional[NavfnParams] = None, coarse_factor: int = 4, smooth: bool = True) -> None:
+    def __init__(self, params: Optional[NavfnParams] = None, coarse_factor: int = 0, smooth: bool = True) -> None:
         self.params = params or NavfnParams()
         self.coarse_factor = coarse_factor
         self.smooth = smooth
