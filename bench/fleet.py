@@ -1,0 +1,212 @@
+"""Benchmark: NimbleNav's simulator with N robots navigating with the move_base stand-in.
+
+For N = 2, 4, 8 (``--robots``): a generated 10 x 6 m room with pillars (0.05 m cells), one
+``map_server``, the ``simulator`` (target real-time factor ``--rtf``, sim time) and per robot
+``fake_localization`` + ``move_base`` (the shipped YAML, via launch/include/navigation.launch).
+Robots start in a column on the left and shuttle between their start and a mirrored goal on the
+right, so their paths cross. Each N runs in its own ROS master (a worker subprocess) for
+``--duration`` wall seconds after every action server is up, and reports the achieved real-time
+factor (sim seconds per wall second), the CPU used by each robot's nodes (move_base +
+fake_localization, % of one core, from /proc) and the goals reached / aborted. Last line:
+``fleet: rtf_2=... rtf_4=... rtf_8=... cpu_per_robot_pct=...`` (CPU per robot at the largest N).
+Target (issue 7): 8 robots navigating at real-time factor >= 1.0 on 2 cores.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Dict, List, Tuple
+
+import numpy as np
+
+from nimblenav.mapping.map_files import write_map
+
+HZ = os.sysconf("SC_CLK_TCK")
+
+
+def room(n: int) -> Tuple[np.ndarray, List[Tuple[float, float, float]], List[Tuple[float, float, float]]]:
+    """(OccupancyGrid data 120 x 200, start poses, goal poses) for ``n`` robots."""
+    occ = np.zeros((120, 200), np.int8)
+    occ[:4, :] = occ[-4:, :] = occ[:, :4] = occ[:, -4:] = 100
+    for cx, cy in ((70, 40), (70, 80), (130, 40), (130, 80), (100, 60)):
+        occ[cy - 4:cy + 4, cx - 4:cx + 4] = 100
+    ys = np.linspace(0.8, 5.2, n) if n > 1 else np.array([3.0])
+    starts = [(1.0, float(y), 0.0) for y in ys]
+    goals = [(9.0, float(5.2 + 0.8 - y), 0.0) for y in ys]  # mirrored: the paths cross
+    return occ, starts, goals
+
+
+def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: float) -> str:
+    robots = "\n".join(f"        - {{name: turtle_{i}, x: {x}, y: {y}, yaw: {yaw}}}"
+                       for i, (x, y, yaw) in enumerate(starts))
+    groups = "\n".join(f"""  <group ns="turtle_{i}">
+    <node pkg="nimblenav" type="fake_localization" name="fake_localization">
+      <param name="odom_frame_id" value="turtle_{i}/odom"/>
+      <param name="base_frame_id" value="turtle_{i}/base_footprint"/>
+    </node>
+    <include file="$(find nimblenav)/launch/include/navigation.launch"><arg name="name" value="turtle_{i}"/></include>
+  </group>""" for i in range(len(starts)))
+    return f"""<launch>
+  <param name="/use_sim_time" value="true"/>
+  <node pkg="nimblenav" type="map_server" name="map_server" args="{map_yaml}"/>
+  <node pkg="nimblenav" type="simulator" name="simulator">
+    <rosparam>
+      robots:
+{robots}
+      publish_static_frames: true
+      real_time_factor: {rtf}
+    </rosparam>
+  </node>
+{groups}
+</launch>
+"""
+
+
+def descendants(root: int) -> List[int]:
+    """Every live process below ``root`` (from /proc)."""
+    children: Dict[int, List[int]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+                children.setdefault(ppid, []).append(int(entry))
+            except (OSError, IndexError, ValueError):
+                continue
+    out, todo = [], [root]
+    while todo:
+        pid = todo.pop()
+        for c in children.get(pid, []):
+            out.append(c)
+            todo.append(c)
+    return out
+
+
+def cpu_seconds(pids: List[int], needle: str) -> float:
+    total = 0.0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as f:
+                cmd = f.read().decode(errors="replace")
+            if needle not in cmd:
+                continue
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / HZ
+        except (OSError, IndexError, ValueError):
+            continue
+    return total
+
+
+def worker(n: int, duration: float, rtf: float) -> Dict[str, float]:
+    """One fleet size in its own master; returns the measured figures."""
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        port = s.getsockname()[1]
+    os.environ["ROS_MASTER_URI"] = f"http://localhost:{port}"
+    tmp = tempfile.mkdtemp(prefix="nimblenav_fleet_")
+    occ, starts, goals = room(n)
+    _, map_yaml = write_map(os.path.join(tmp, "room"), occ, 0.05)
+    launch = os.path.join(tmp, "fleet.launch")
+    with open(launch, "w") as f:
+        f.write(launch_xml(map_yaml, starts, rtf))
+    proc = subprocess.Popen(["roslaunch", "-p", str(port), launch], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        import actionlib
+        import rospy
+        from actionlib_msgs.msg import GoalStatus
+        from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
+
+        deadline = time.monotonic() + 60.0
+        while True:
+            try:
+                rospy.init_node("fleet_bench", anonymous=True)
+                break
+            except Exception:  # master not up yet
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.5)
+        clients = [actionlib.SimpleActionClient(f"/turtle_{i}/move_base", MoveBaseAction) for i in range(n)]
+        for c in clients:
+            if not c.wait_for_server(rospy.Duration(120.0)):
+                raise RuntimeError("a move_base action server did not come up")
+
+        def send(i: int, target: Tuple[float, float, float]) -> None:
+            g = MoveBaseGoal()
+            g.target_pose.header.frame_id = "map"
+            g.target_pose.header.stamp = rospy.Time.now()
+            g.target_pose.pose.position.x, g.target_pose.pose.position.y = target[0], target[1]
+            g.target_pose.pose.orientation.w = 1.0
+            clients[i].send_goal(g)
+
+        pids = descendants(proc.pid)
+        cpu0 = cpu_seconds(pids, "move_base") + cpu_seconds(pids, "fake_localization")
+        all0 = cpu_seconds(pids, "")
+        sim0, wall0 = rospy.get_time(), time.monotonic()
+        legs = [0] * n
+        reached = aborted = 0
+        for i in range(n):
+            send(i, goals[i])
+        while time.monotonic() - wall0 < duration:
+            time.sleep(0.2)
+            for i, c in enumerate(clients):
+                state = c.get_state()
+                if state in (GoalStatus.SUCCEEDED, GoalStatus.ABORTED):
+                    reached += state == GoalStatus.SUCCEEDED
+                    aborted += state == GoalStatus.ABORTED
+                    legs[i] += 1
+                    send(i, goals[i] if legs[i] % 2 == 0 else starts[i])
+        sim1, wall1 = rospy.get_time(), time.monotonic()
+        pids = descendants(proc.pid)
+        cpu1 = cpu_seconds(pids, "move_base") + cpu_seconds(pids, "fake_localization")
+        all1 = cpu_seconds(pids, "")
+        wall = wall1 - wall0
+        return {"n": n, "rtf": (sim1 - sim0) / wall, "cpu_per_robot_pct": 100.0 * (cpu1 - cpu0) / wall / n,
+                "cpu_total_pct": 100.0 * (all1 - all0) / wall, "reached": reached, "aborted": aborted,
+                "sim_s": sim1 - sim0}
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robots", type=int, nargs="+", default=[2, 4, 8])
+    ap.add_argument("--duration", type=float, default=60.0, help="wall seconds measured per fleet size")
+    ap.add_argument("--rtf", type=float, default=1.0, help="the simulator's target real-time factor")
+    ap.add_argument("--worker", type=int, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.worker:
+        print(json.dumps(worker(args.worker, args.duration, args.rtf)), flush=True)
+        return
+    results = {}
+    for n in args.robots:
+        out = subprocess.run([sys.executable, __file__, "--worker", str(n), "--duration", str(args.duration),
+                              "--rtf", str(args.rtf)], capture_output=True, text=True, timeout=600, check=False)
+        lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+        if not lines:
+            print(f"{n} robots: failed\n{out.stderr[-2000:]}")
+            continue
+        r = json.loads(lines[-1])
+        results[n] = r
+        print(f"{n} robots: rtf {r['rtf']:.2f} (target {args.rtf}), cpu per robot {r['cpu_per_robot_pct']:.0f} % "
+              f"of a core, all nodes {r['cpu_total_pct']:.0f} %, goals reached {r['reached']}, aborted "
+              f"{r['aborted']} in {r['sim_s']:.0f} sim s")
+    last = results[max(results)] if results else {"cpu_per_robot_pct": float("nan")}
+    rtfs = " ".join(f"rtf_{n}={results[n]['rtf']:.2f}" if n in results else f"rtf_{n}=nan" for n in args.robots)
+    print(f"fleet: {rtfs} cpu_per_robot_pct={last['cpu_per_robot_pct']:.0f}")
+
+
+if __name__ == "__main__":
+    main()
