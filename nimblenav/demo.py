@@ -25,6 +25,7 @@ import argparse
 import math
 import os
 import socket
+import struct
 import xml.dom.minidom
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass
@@ -45,8 +46,13 @@ EXIT_OK, EXIT_FAILED, EXIT_ERROR = 0, 1, 2
 #: Files the demo writes into its output folder (besides logs/ and launch/).
 OVERHEAD_PNG, MAP_STEM, ROBOTS_YAML, MISSION_YAML = "overhead.png", "map", "robots.yaml", "mission.yaml"
 LAUNCH_FILE, SUMMARY_JSON, MISSION_PNG = "demo.launch", "summary.json", "mission.png"
+RVIZ_PNG = "rviz.png"
 DISPATCHER_SUMMARY = "dispatcher_summary.json"
 XY = Tuple[float, float]
+#: The generated arena: 4 m across with a 5x5 maze, so corridors are 0.8 m wide. Why not the
+#: scene generator's 3 m: its 0.6 m corridors, once segmented, leave a Burger (0.21 m) with its
+#: costmap inflation too little room to turn, and move_base's local planner gives up in corners.
+ARENA_SIZE_M, MAZE_CELLS = 4.0, 5
 
 
 class DemoError(ValueError):
@@ -59,6 +65,8 @@ class DemoOptions:
 
     image: Optional[str] = None
     scene_seed: int = 0
+    arena_size_m: float = ARENA_SIZE_M
+    maze_cells: int = MAZE_CELLS
     method: str = "controlled"
     checkpoint: Optional[str] = None
     scale: str = "auto"
@@ -90,6 +98,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      "with a hard shadow and a TurtleBot-sized marker)")
     src.add_argument("--scene-seed", "--seed", type=int, default=0, dest="scene_seed",
                      help="seed of the generated arena scene (ignored with --image)")
+    src.add_argument("--arena-size", type=float, default=ARENA_SIZE_M, dest="arena_size_m", metavar="M",
+                     help="side of the generated arena, metres (ignored with --image)")
+    src.add_argument("--maze-cells", type=int, default=MAZE_CELLS,
+                     help="maze cells per side of the generated arena (corridor = arena size / cells)")
     src.add_argument("--method", choices=("controlled", "unet"), default="controlled",
                      help="segmentation: the paper's OpenCV pipeline, or the U-Net (needs --checkpoint)")
     src.add_argument("--checkpoint", help="U-Net weights file (from train_unet) for --method unet")
@@ -128,6 +140,10 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
         value = getattr(args, name)
         if not (math.isfinite(value) and value > 0):
             raise DemoError(f"--{name.replace('_', '-')} must be a positive number of seconds, got {value}")
+    if not (math.isfinite(args.arena_size_m) and 1.0 <= args.arena_size_m <= 15.0):
+        raise DemoError(f"--arena-size must be between 1 and 15 m, got {args.arena_size_m}")
+    if args.maze_cells < 1:
+        raise DemoError(f"--maze-cells must be at least 1, got {args.maze_cells}")
     if args.image is not None and not os.path.isfile(args.image):
         raise DemoError(f"--image {args.image}: no such file")
     if args.method == "unet":
@@ -139,7 +155,8 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
         parse_scale(args.scale)
     except ValueError as exc:
         raise DemoError(f"--scale: {exc}") from None
-    return DemoOptions(image=args.image, scene_seed=args.scene_seed, method=args.method,
+    return DemoOptions(image=args.image, scene_seed=args.scene_seed, arena_size_m=args.arena_size_m,
+                       maze_cells=args.maze_cells, method=args.method,
                        checkpoint=args.checkpoint, scale=args.scale, fast=args.fast, robots=args.robots,
                        goals_per_robot=args.goals_per_robot, plan_seed=args.plan_seed, rviz=args.rviz,
                        nav=args.nav, sim=args.sim, sim_speed=args.sim_speed,
@@ -171,9 +188,11 @@ def overhead_image(opts: DemoOptions) -> Tuple[np.ndarray, Dict[str, Any]]:
             raise DemoError(f"--image: {exc}") from None
     from nimblenav.scenes.arena import make_arena_scene
 
-    scene = make_arena_scene(seed=opts.scene_seed, shadow=True, marker=True)
+    scene = make_arena_scene(seed=opts.scene_seed, shadow=True, marker=True, arena_size_m=opts.arena_size_m,
+                             maze_cells=opts.maze_cells)
     return scene.image, {"source": "generated arena scene (hard shadow, TurtleBot marker)",
-                         "seed": opts.scene_seed, "true_m_per_px": scene.metres_per_pixel,
+                         "seed": opts.scene_seed, "arena_size_m": opts.arena_size_m,
+                         "maze_cells": opts.maze_cells, "true_m_per_px": scene.metres_per_pixel,
                          "marker_box": list(scene.marker_box) if scene.marker_box else None,
                          "true_free": scene.free}
 
@@ -266,6 +285,40 @@ def demo_launch_xml(map_yaml: str, robots_yaml: str, launch_dir: str, opts: Demo
         ET.SubElement(inc, "arg", {"name": key, "value": value})
     pretty = xml.dom.minidom.parseString(ET.tostring(root, encoding="unicode")).toprettyxml(indent="  ")
     return '<?xml version="1.0"?>\n' + pretty.split("\n", 1)[1]
+
+
+def free_display(first: int = 90, last: int = 200) -> int:
+    """An X display number with no lock file and no socket: where the demo's own Xvfb can run."""
+    for n in range(first, last):
+        if not (os.path.exists(f"/tmp/.X{n}-lock") or os.path.exists(f"/tmp/.X11-unix/X{n}")):
+            return n
+    raise DemoError(f"no free X display between :{first} and :{last - 1} for Xvfb")
+
+
+def read_xwd(path: str) -> np.ndarray:
+    """An XWD image (Xvfb's ``-fbdir`` framebuffer, 24/32 bpp TrueColor) as RGB uint8 (H, W, 3).
+
+    Why: headless rviz has no screenshot command, but Xvfb keeps its screen in this file, so the
+    demo's rviz view is saved without ImageMagick or xwd.
+    """
+    with open(path, "rb") as handle:
+        data = handle.read()
+    if len(data) < 100:
+        raise ValueError(f"{path}: too short for an XWD header")
+    header = struct.unpack(">25I", data[:100])
+    header_size, version, width, height = header[0], header[1], header[4], header[5]
+    byte_order, bits_per_pixel, bytes_per_line, ncolors = header[7], header[11], header[12], header[19]
+    if version != 7 or bits_per_pixel != 32:
+        raise ValueError(f"{path}: only XWD version 7 with 32 bits per pixel is read "
+                         f"(got version {version}, {bits_per_pixel} bpp)")
+    offset = header_size + ncolors * 12
+    if len(data) < offset + bytes_per_line * height:
+        raise ValueError(f"{path}: {len(data)} bytes, fewer than its {width}x{height} header says")
+    pixels = np.frombuffer(data, np.uint8, count=bytes_per_line * height, offset=offset)
+    quads = pixels.reshape(height, bytes_per_line)[:, :width * 4].reshape(height, width, 4)
+    # LSBFirst (0): bytes are B, G, R, X; MSBFirst (1): X, R, G, B.
+    order = [2, 1, 0] if byte_order == 0 else [1, 2, 3]
+    return quads[:, :, order].copy()
 
 
 # ------------------------------------------------------------------------------------------

@@ -331,6 +331,35 @@ def run_dispatcher(opts: demo.DemoOptions, mission_yaml: str, summary_path: str,
     return proc.returncode
 
 
+def start_xvfb(env: Dict[str, str], logs: str) -> Child:
+    """A virtual screen for ``--rviz`` without a display; sets DISPLAY and software GL in ``env``.
+
+    Xvfb keeps its screen in ``<logs>/xvfb/Xvfb_screen0`` (``-fbdir``), which
+    :func:`save_screenshot` turns into ``rviz.png``: the paper's rviz figures, headless.
+    """
+    number = demo.free_display()
+    fbdir = os.path.join(logs, "xvfb")
+    os.makedirs(fbdir, exist_ok=True)
+    child = Child("Xvfb", ["Xvfb", f":{number}", "-screen", "0", "1280x900x24", "-fbdir", fbdir,
+                           "-nolisten", "tcp"], os.path.join(logs, "xvfb.log"), env)
+    env.update(DISPLAY=f":{number}", LIBGL_ALWAYS_SOFTWARE="1")
+    LOG.info("   rviz on a virtual screen (Xvfb :%d); its view is saved as %s at the end", number, demo.RVIZ_PNG)
+    return child
+
+
+def save_screenshot(logs: str, path: str) -> None:
+    """Save the virtual screen (rviz's window, at the top left) as a PNG; a warning if it cannot."""
+    import cv2
+
+    time.sleep(2.0)  # let rviz draw the final poses and plans
+    try:
+        rgb = demo.read_xwd(os.path.join(logs, "xvfb", "Xvfb_screen0"))
+        demo.write_png(path, cv2.cvtColor(rgb[:820, :1220], cv2.COLOR_RGB2BGR))
+        LOG.info("   rviz view saved to %s", path)
+    except (OSError, ValueError) as exc:
+        LOG.warning("   no rviz screenshot: %s", exc)
+
+
 def _load_json(path: str) -> Optional[dict]:
     try:
         with open(path, encoding="utf-8") as handle:
@@ -408,7 +437,8 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
     os.environ.update(ROS_MASTER_URI=env["ROS_MASTER_URI"], ROS_LOG_DIR=logs)
     step(4, f"stack: roslaunch {launch_file} on its own master, port {port} (logs: logs/)")
     t0 = time.monotonic()
-    launch = Launch(launch_file, port, logs, env)
+    xvfb: Optional[Child] = None
+    launch: Optional[Launch] = None
     problems: List[str] = []
     recorder: Optional[Recorder] = None
     dispatcher_code: Optional[int] = None
@@ -416,6 +446,9 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
     interrupted = False
     code = demo.EXIT_ERROR
     try:
+        if opts.rviz and not env.get("DISPLAY"):
+            xvfb = start_xvfb(env, logs)
+        launch = Launch(launch_file, port, logs, env)
         import rosgraph
         import rospy
 
@@ -479,14 +512,16 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
         reason = launch.dead()
         if reason:
             problems.append("the stack died during the mission: " + reason.splitlines()[0])
+        if xvfb is not None:
+            save_screenshot(logs, os.path.join(opts.out, demo.RVIZ_PNG))
         mission_summary = _load_json(summary_path)
         code = demo.EXIT_FAILED
-    except StackError as exc:
+    except (StackError, OSError) as exc:  # OSError: a program of the stack could not be started
         problems.append(str(exc))
         mission_summary = None
     except KeyboardInterrupt:
         interrupted = True
-        problems.append("interrupted (Ctrl-C)")
+        problems.append("interrupted (Ctrl-C or SIGTERM)")
         mission_summary = None
     finally:
         recordings = recorder.recordings() if recorder is not None else {}
@@ -500,7 +535,10 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
         except ImportError:
             pass
         step(8, "results; stopping the stack")
-        launch.stop()
+        if launch is not None:
+            launch.stop()
+        if xvfb is not None:
+            xvfb.stop(5.0)
     timings["total"] = time.monotonic() - started
     summary = demo.summarise(opts, image_info, generated, occ, plans, recordings, mission_summary,
                              dispatcher_code, problems, timings, nav)
