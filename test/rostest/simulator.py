@@ -112,6 +112,28 @@ class SimulatorCheck(unittest.TestCase):
         other = self.msg("/turtle_1/scan", LaserScan)
         self.assertAlmostEqual(other.ranges[0], (1.6 - SCAN_X) - (1.0 + R), delta=1e-4)
 
+    def test_1b_other_rates(self) -> None:
+        """Ground truth and joint states at 30 Hz, /clock at the 30 Hz step, in simulated time."""
+        counts = {"gt": 0, "js": 0, "clock": 0}
+
+        def counter(key):
+            def cb(_msg):
+                counts[key] += 1
+            return cb
+
+        subs = [rospy.Subscriber("/turtle_0/base_pose_ground_truth", Odometry, counter("gt")),
+                rospy.Subscriber("/turtle_1/joint_states", JointState, counter("js")),
+                rospy.Subscriber("/clock", Clock, counter("clock"))]
+        rospy.sleep(1.0)  # connections up
+        for key in counts:
+            counts[key] = 0
+        rospy.sleep(3.0)
+        for sub in subs:
+            sub.unregister()
+        for key, n in counts.items():
+            self.assertGreater(n, 0.9 * 90, f"{key}: {n} messages in 3 s")
+            self.assertLess(n, 1.1 * 90, f"{key}: {n} messages in 3 s")
+
     def test_2_robots_cannot_drive_through_each_other(self) -> None:
         self.drive("turtle_1", 0.2, 0.0, 3.0)  # 0.39 m to contact, then pushing
         rospy.sleep(0.5)
