@@ -19,6 +19,7 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, LaserScan
 from std_msgs.msg import UInt32
+from std_srvs.srv import Empty
 
 from nimblenav.localization import pose_2d, transform
 
@@ -186,6 +187,16 @@ class SimulatorCheck(unittest.TestCase):
         self.assertAlmostEqual(after1.transform.translation.x, before1.transform.translation.x, delta=1e-9)
         self.assertAlmostEqual(after1.transform.translation.y, before1.transform.translation.y, delta=1e-9)
         self.assert_pose(self.tf_pose("turtle_1/base_footprint"), gt1)
+
+
+    def test_5_reset_positions_puts_every_robot_back(self) -> None:
+        rospy.wait_for_service("/reset_positions", timeout=5)
+        rospy.ServiceProxy("/reset_positions", Empty)()
+        rospy.sleep(0.3)
+        for ns, start in START.items():
+            self.assert_pose(self.gt(ns), start, 1e-9)
+            odom = self.msg(f"/{ns}/odom", Odometry).pose.pose.position
+            self.assertAlmostEqual(math.hypot(odom.x, odom.y), 0.0, delta=1e-9)
 
 
 if __name__ == "__main__":
