@@ -46,7 +46,11 @@ EXIT_OK, EXIT_FAILED, EXIT_ERROR = 0, 1, 2
 #: Files the demo writes into its output folder (besides logs/ and launch/).
 OVERHEAD_PNG, MAP_STEM, ROBOTS_YAML, MISSION_YAML = "overhead.png", "map", "robots.yaml", "mission.yaml"
 LAUNCH_FILE, SUMMARY_JSON, MISSION_PNG = "demo.launch", "summary.json", "mission.png"
-RVIZ_PNG = "rviz.png"
+RVIZ_PNG, GRAPH_DOT = "rviz.png", "ros_graph.dot"
+#: Topics and nodes the graph leaves out, as rqt_graph's "hide debug" does; the demo's own
+#: observer node is not part of the stack.
+GRAPH_HIDDEN_TOPICS = ("/rosout", "/rosout_agg", "/clock")
+GRAPH_HIDDEN_NODES = ("/rosout", "/run_demo")
 DISPATCHER_SUMMARY = "dispatcher_summary.json"
 XY = Tuple[float, float]
 #: The generated arena: 4 m across with a 5x5 maze, so corridors are 0.8 m wide. Why not the
@@ -319,6 +323,57 @@ def read_xwd(path: str) -> np.ndarray:
     # LSBFirst (0): bytes are B, G, R, X; MSBFirst (1): X, R, G, B.
     order = [2, 1, 0] if byte_order == 0 else [1, 2, 3]
     return quads[:, :, order].copy()
+
+
+def graph_dot(publishers: Sequence[Sequence[Any]], subscribers: Sequence[Sequence[Any]],
+              hidden_topics: Sequence[str] = GRAPH_HIDDEN_TOPICS,
+              hidden_nodes: Sequence[str] = GRAPH_HIDDEN_NODES) -> str:
+    """The running ROS graph as Graphviz DOT, drawn as rqt_graph's "Nodes/Topics" view (the
+    paper's Fig. 13): nodes as ellipses, topics as boxes, publish and subscribe edges, one
+    cluster per robot namespace.
+
+    ``publishers`` and ``subscribers`` are the master's ``getSystemState()`` lists:
+    ``[[topic, [node, ...]], ...]``.
+    """
+    edges: List[Tuple[str, str]] = []
+    topics: set = set()
+    nodes: set = set()
+    for entries, outgoing in ((publishers, True), (subscribers, False)):
+        for topic, names in entries:
+            if topic in hidden_topics:
+                continue
+            for node in names:
+                if node in hidden_nodes:
+                    continue
+                topics.add(topic)
+                nodes.add(node)
+                edges.append((node, topic) if outgoing else (topic, node))
+
+    def ns_of(name: str) -> str:
+        parts = name.strip("/").split("/")
+        return parts[0] if len(parts) > 1 else ""
+
+    def quoted(name: str) -> str:
+        return '"' + name.replace('"', '\\"') + '"'
+
+    groups: Dict[str, List[str]] = {}
+    for name in sorted(nodes | topics):
+        groups.setdefault(ns_of(name), []).append(name)
+    lines = ["digraph ros_graph {", "  rankdir=LR;", "  node [fontsize=10];"]
+    for ns, members in sorted(groups.items()):
+        indent = "  "
+        if ns:
+            lines += [f"  subgraph {quoted('cluster_' + ns)} {{", f"    label={quoted('/' + ns)};"]
+            indent = "    "
+        for name in members:
+            shape = "ellipse" if name in nodes else "box"
+            lines.append(f"{indent}{quoted(name)} [shape={shape}];")
+        if ns:
+            lines.append("  }")
+    for a, b in sorted(set(edges)):
+        lines.append(f"  {quoted(a)} -> {quoted(b)};")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
 
 
 # ------------------------------------------------------------------------------------------

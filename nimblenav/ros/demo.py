@@ -192,7 +192,7 @@ class Recorder:
         self.estimates: Dict[str, object] = {}
         self.collisions: Dict[str, int] = {}
         self.map_seen = False
-        self.events: List[dict] = []
+        self.goal_sent = False  # the dispatcher has sent a goal: the whole graph is connected
         self.subs = [rospy.Subscriber("/map", OccupancyGrid, self._on_map, queue_size=1),
                      rospy.Subscriber("/goal_dispatcher/progress", String, self._on_progress, queue_size=100)]
         for n in names:
@@ -239,6 +239,8 @@ class Recorder:
         except ValueError:
             return
         kind = event.get("event")
+        if kind == "sent":
+            self.goal_sent = True
         if kind == "progress":
             return  # the 1 Hz snapshot: too chatty for the log
         fields = " ".join(f"{k}={v}" for k, v in event.items() if k not in ("event", "t"))
@@ -305,8 +307,12 @@ def node_executable(name: str, pkg: str = "nimblenav") -> str:
 
 
 def run_dispatcher(opts: demo.DemoOptions, mission_yaml: str, summary_path: str, log_path: str,
-                   env: Dict[str, str], alive: Callable[[], Optional[str]]) -> Optional[int]:
-    """Run ``goal_dispatcher`` one-shot to the mission's end; its exit code (None if it hung)."""
+                   env: Dict[str, str], alive: Callable[[], Optional[str]],
+                   on_tick: Callable[[], None] = lambda: None) -> Optional[int]:
+    """Run ``goal_dispatcher`` one-shot to the mission's end; its exit code (None if it hung).
+
+    ``on_tick`` is called every 0.2 s while it runs (the graph snapshot).
+    """
     cmd = [node_executable("goal_dispatcher"), "__name:=goal_dispatcher", f"_mission:={mission_yaml}",
            f"_summary_file:={summary_path}", f"_mission_timeout_s:={opts.timeout:g}",
            f"_server_wait_s:={opts.startup_timeout:g}", "_one_shot:=true"]
@@ -318,6 +324,7 @@ def run_dispatcher(opts: demo.DemoOptions, mission_yaml: str, summary_path: str,
             if alive():
                 LOG.error("the stack died during the mission")
                 break
+            on_tick()
             time.sleep(0.2)
         if proc.poll() is None:
             LOG.error("stopping goal_dispatcher (SIGINT: it cancels its goals and writes its summary)")
@@ -329,6 +336,29 @@ def run_dispatcher(opts: demo.DemoOptions, mission_yaml: str, summary_path: str,
                 proc.wait()
                 return None
     return proc.returncode
+
+
+class GraphSnapshot:
+    """Writes the ROS graph once, as soon as the first goal is on its way (every node connected)."""
+
+    def __init__(self, master, recorder: Recorder, path: str) -> None:
+        self.master, self.recorder, self.path = master, recorder, path
+        self.done = False
+
+    def tick(self) -> None:
+        if self.done or not self.recorder.goal_sent:
+            return
+        self.done = True
+        time.sleep(1.0)  # move_base's plan and cmd_vel connections follow the goal within a moment
+        try:
+            publishers, subscribers, _services = self.master.getSystemState()
+        except OSError as exc:
+            LOG.warning("   no ROS graph snapshot: %s", exc)
+            return
+        from nimblenav.io_utils import atomic_write_text
+
+        atomic_write_text(self.path, demo.graph_dot(publishers, subscribers))
+        LOG.info("   ROS graph (the paper's Fig. 13) written to %s", self.path)
 
 
 def start_xvfb(env: Dict[str, str], logs: str) -> Child:
@@ -501,8 +531,9 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
         summary_path = os.path.join(opts.out, demo.DISPATCHER_SUMMARY)
         if os.path.exists(summary_path):
             os.unlink(summary_path)  # an old run's summary must not pass for this one's
+        graph = GraphSnapshot(master, recorder, os.path.join(opts.out, demo.GRAPH_DOT))
         dispatcher_code = run_dispatcher(opts, mission_yaml, summary_path,
-                                         os.path.join(logs, "goal_dispatcher.log"), env, launch.dead)
+                                         os.path.join(logs, "goal_dispatcher.log"), env, launch.dead, graph.tick)
         timings["mission"] = time.monotonic() - t0
         if dispatcher_code is None:
             problems.append("the goal dispatcher did not stop and was killed")

@@ -309,3 +309,20 @@ def test_arena_options_shape_the_generated_scene():
     assert (info["arena_size_m"], info["maze_cells"], info["seed"]) == (3.0, 4, 5)
     with pytest.raises(SystemExit):
         demo.parse_options(["--arena-size", "0.2"])
+
+
+def test_graph_dot_is_rqt_graphs_nodes_topics_view():
+    publishers = [["/map", ["/map_server"]], ["/turtle_0/cmd_vel", ["/turtle_0/move_base_node"]],
+                  ["/rosout", ["/map_server", "/turtle_0/move_base_node"]], ["/clock", ["/simulator"]],
+                  ["/turtle_0/odom", ["/simulator"]]]
+    subscribers = [["/map", ["/turtle_0/move_base_node", "/run_demo"]], ["/turtle_0/cmd_vel", ["/simulator"]],
+                   ["/turtle_0/odom", ["/turtle_0/move_base_node"]]]
+    dot = demo.graph_dot(publishers, subscribers)
+    assert dot.startswith("digraph ros_graph {") and dot.rstrip().endswith("}")
+    assert '"/map_server" -> "/map";' in dot and '"/map" -> "/turtle_0/move_base_node";' in dot
+    assert '"/turtle_0/move_base_node" -> "/turtle_0/cmd_vel";' in dot and '"/turtle_0/cmd_vel" -> "/simulator";' in dot
+    assert '"/simulator" [shape=ellipse];' in dot and '"/map" [shape=box];' in dot
+    assert 'subgraph "cluster_turtle_0"' in dot
+    # rqt_graph's "hide debug": no rosout, no clock, and not the demo's own observer node.
+    assert "/rosout" not in dot and "/clock" not in dot and "/run_demo" not in dot
+    assert dot.count("{") == dot.count("}")
