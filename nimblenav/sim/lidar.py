@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
+from typing import List, Optional, Tuple
 
 import numpy as np
 
 from nimblenav.sim.grid import GridMap
+
+#: Grid-line crossings per axis tested for every beam before only the unfinished beams go on.
+NEAR_CROSSINGS = 20
 
 
 @dataclass(frozen=True)
@@ -69,8 +72,11 @@ def scanner_poses(poses: np.ndarray, config: LidarConfig) -> np.ndarray:
 
 def _crossings(o_int: np.ndarray, frac: np.ndarray, d: np.ndarray, o_other: np.ndarray,
                d_other: np.ndarray, k: np.ndarray, max_cells: float, wp: int, flat: np.ndarray,
-               along_x: bool) -> np.ndarray:
-    """Distance (cells) to the first wall cell entered across the grid lines of one axis.
+               along_x: bool) -> Tuple[np.ndarray, np.ndarray]:
+    """Distance (cells) to the first wall cell entered across the given grid lines of one axis.
+
+    Returns that distance (inf if none) and the distance of the last crossing tested, up to
+    which this axis is covered.
 
     Positive direction: the k-th line crossed is o+1+k and the cell entered is o+1+k; negative:
     line o-k, cell o-1-k. The other axis' cell is ``floor`` of the beam's coordinate there.
@@ -96,7 +102,7 @@ def _crossings(o_int: np.ndarray, frac: np.ndarray, d: np.ndarray, o_other: np.n
         own *= wp
         other += own
     hit = np.take(flat, other.astype(np.int32))
-    return np.where(hit, t, np.float32(np.inf)).min(axis=-1)
+    return np.where(hit, t, np.float32(np.inf)).min(axis=-1), t[..., -1]
 
 
 def _grid_ranges(grid: GridMap, ox: np.ndarray, oy: np.ndarray, dx: np.ndarray, dy: np.ndarray,
@@ -114,15 +120,26 @@ def _grid_ranges(grid: GridMap, ox: np.ndarray, oy: np.ndarray, dx: np.ndarray, 
     oy = np.clip(oy, grid.pad - 1, hp - grid.pad + 1 - 1e-6)
     ix0, iy0 = np.floor(ox), np.floor(oy)
     fx, fy = ox - ix0, oy - iy0
-    shape = dx.shape
     k = np.arange(int(math.ceil(max_cells)) + 1, dtype=np.float32)
     flat = grid.padded_flat
-    tx = _crossings(np.broadcast_to(ix0, shape), np.broadcast_to(fx, shape), dx, np.broadcast_to(oy, shape),
-                    dy, k, max_cells, wp, flat, along_x=True)
-    ty = _crossings(np.broadcast_to(iy0, shape), np.broadcast_to(fy, shape), dy, np.broadcast_to(ox, shape),
-                    dx, k, max_cells, wp, flat, along_x=False)
+    beams = [np.broadcast_to(a, dx.shape) for a in (ix0, iy0, fx, fy, ox, oy, dx, dy)]
+
+    def both_axes(arrays: List[np.ndarray], ks: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        ix, iy, fxs, fys, oxs, oys, dxs, dys = arrays
+        tx, cx = _crossings(ix, fxs, dxs, oys, dys, ks, max_cells, wp, flat, along_x=True)
+        ty, cy = _crossings(iy, fys, dys, oxs, dxs, ks, max_cells, wp, flat, along_x=False)
+        return np.minimum(tx, ty), np.minimum(cx, cy)
+
+    # Most beams end within a few cells: test the first crossings of every beam, then go on
+    # only with the beams whose nearest hit (if any) lies beyond what both axes have covered.
+    near = min(len(k), NEAR_CROSSINGS)
+    hit, covered = both_axes(beams, k[:near])
+    todo = ~(hit <= covered)
+    if near < len(k) and todo.any():
+        far, _ = both_axes([a[todo][:, None] for a in beams], k[near:])
+        hit[todo] = np.minimum(hit[todo], far[:, 0])
     inside = grid.padded[iy0.astype(np.int64), ix0.astype(np.int64)]  # (R, 1): origin in a wall
-    return np.where(inside, 0.0, np.minimum(tx, ty))
+    return np.where(inside, 0.0, hit)
 
 
 def _disc_ranges(ox: np.ndarray, oy: np.ndarray, dx: np.ndarray, dy: np.ndarray, centres: np.ndarray,

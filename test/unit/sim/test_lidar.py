@@ -136,3 +136,17 @@ def test_scan_is_exact_on_a_cluttered_grid_corners_included():
             assert np.isposinf(r[k]), k
         else:
             assert r[k] == pytest.approx(ref, abs=1e-4), k
+
+
+def test_near_first_pass_changes_nothing(monkeypatch):
+    # The first pass over the nearest crossings is only a shortcut: with it or without it
+    # (all crossings in one pass) every range is the same.
+    from nimblenav.sim import lidar
+
+    rng = np.random.default_rng(11)
+    g = np.where(rng.random((120, 120)) < 0.01, 100, 0).astype(np.int8)
+    grid = GridMap(g, RES, (0.0, 0.0))
+    poses = np.column_stack([rng.uniform(0.5, 5.5, 12), rng.uniform(0.5, 5.5, 12), rng.uniform(-3, 3, 12)])
+    with_pass = cast(grid, poses)
+    monkeypatch.setattr(lidar, "NEAR_CROSSINGS", 10_000)
+    np.testing.assert_array_equal(cast(grid, poses), with_pass)
