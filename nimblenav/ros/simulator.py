@@ -34,6 +34,11 @@ Frame names are templates: ``~odom_frame`` ({name}/odom), ``~base_frame``
 ({name}/base_footprint), ``~base_link_frame`` ({name}/base_link), ``~scan_frame``
 ({name}/base_scan); ``~scan_topic`` (scan) is the per-robot scan topic.
 
+Odometry is perfect unless ``~odom_error`` ([linear, angular] or Stage's [x, y, z, a]; 0)
+gives each robot constant scale errors drawn in +-those bounds (``~seed`` makes them
+repeatable), as Stage does; then ``odom`` drifts from ``base_pose_ground_truth`` and
+fake_localization's ``map -> odom`` corrects it.
+
 Timing: the world steps at ``~step_rate`` (30 Hz) and, under sim time, runs at
 ``~real_time_factor`` (1.0) times real time (0 or less: as fast as it can). Without sim time it
 follows the wall clock. The physics, lidar and collisions live in :mod:`nimblenav.sim`.
@@ -43,7 +48,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 import rospy
@@ -86,6 +91,20 @@ def parse_robots(value: Any) -> List[RobotSpec]:
             raise ValueError(f"~robots[{i}] ({name}): x, y and yaw must be finite, got {entry!r}")
         robots.append(RobotSpec(name, x, y, yaw))
     return robots
+
+
+def parse_odom_error(value: Any) -> Tuple[float, float]:
+    """``~odom_error`` as (linear, angular): [linear, angular], or Stage's [x, y, z, a]."""
+    try:
+        values = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise ValueError(f"~odom_error must be a list of numbers, got {value!r}") from None
+    if len(values) not in (2, 4):
+        raise ValueError(f"~odom_error must be [linear, angular] or Stage's [x, y, z, a], got {value!r}")
+    linear, angular = values[0], values[-1]
+    if not (0 <= linear < 1 and 0 <= angular < 1):
+        raise ValueError(f"~odom_error bounds must be in [0, 1), got {value!r}")
+    return linear, angular
 
 
 def _set_pose(pose: Any, x: float, y: float, yaw: float) -> None:
@@ -148,6 +167,9 @@ class SimulatorNode:
         self.world_frame = str(rospy.get_param("~world_frame", "map"))
         self.occupied_threshold = int(rospy.get_param("~occupied_threshold", 65))
         self.unknown_is_occupied = bool(rospy.get_param("~unknown_is_occupied", True))
+        self.odom_error = parse_odom_error(rospy.get_param("~odom_error", [0.0, 0.0]))
+        seed = rospy.get_param("~seed", None)
+        self.seed = None if seed is None else int(seed)
         templates = {"odom": str(rospy.get_param("~odom_frame", "{name}/odom")),
                      "base": str(rospy.get_param("~base_frame", "{name}/base_footprint")),
                      "base_link": str(rospy.get_param("~base_link_frame", "{name}/base_link")),
@@ -263,7 +285,7 @@ class SimulatorNode:
             return
         if self.world is None:
             self.world = World(grid, self.robots, self.dt, watchdog_timeout=self.watchdog, lidar=self.lidar,
-                               start_time=self.time)
+                               start_time=self.time, odom_error=self.odom_error, seed=self.seed)
             rospy.loginfo("simulator: world %.1f x %.1f m with %d robots", *grid.size_m, len(self.robots))
             clear = grid.clearance(self.world.poses[:, :2], float(self.world.radii.max()))
             for i in np.flatnonzero(clear < self.world.radii):

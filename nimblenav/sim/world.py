@@ -7,8 +7,9 @@ would push it into a wall cell or another robot stays where it is (rotation in p
 applied, as it cannot collide a disc), and the contact is recorded as an event and counted.
 
 State is held in arrays over robots so a step costs the same few numpy passes for 2 or 32.
-Odometry is perfect and relative to each robot's start pose, as Stage's default is; the
-ground truth is the pose in the world (= map) frame.
+Odometry starts at each robot's start pose (its odom frame) and integrates the achieved
+velocities, perfect by default or with a constant per-robot scale error (Stage's
+``odom_error``); the ground truth is the pose in the world (= map) frame.
 """
 from __future__ import annotations
 
@@ -66,24 +67,20 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def _compose(base: np.ndarray, rel: np.ndarray) -> np.ndarray:
-    """Planar pose composition base (+) rel, row-wise over (N, 3) arrays."""
-    c, s = np.cos(base[:, 2]), np.sin(base[:, 2])
-    out = np.empty_like(base)
-    out[:, 0] = base[:, 0] + c * rel[:, 0] - s * rel[:, 1]
-    out[:, 1] = base[:, 1] + s * rel[:, 0] + c * rel[:, 1]
-    out[:, 2] = _wrap(base[:, 2] + rel[:, 2])
-    return out
-
-
-def _relative(base: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """base^-1 (+) pose, row-wise: the pose expressed in the base's frame."""
-    c, s = np.cos(base[:, 2]), np.sin(base[:, 2])
-    ddx, ddy = pose[:, 0] - base[:, 0], pose[:, 1] - base[:, 1]
-    out = np.empty_like(base)
-    out[:, 0] = c * ddx + s * ddy
-    out[:, 1] = -s * ddx + c * ddy
-    out[:, 2] = _wrap(pose[:, 2] - base[:, 2])
+def _integrate_arc(poses: np.ndarray, vel: np.ndarray, dt: float) -> np.ndarray:
+    """Poses (N, 3) after driving the exact arc of body velocities (v, w) (N, 2) for dt."""
+    v, w = vel[:, 0], vel[:, 1]
+    theta = poses[:, 2]
+    dtheta = w * dt
+    straight = np.abs(dtheta) < 1e-9
+    safe_w = np.where(straight, 1.0, w)
+    # Arc: dx = v/w (sin(th + w dt) - sin th); as w -> 0 it tends to v dt cos th.
+    ax = np.where(straight, v * dt * np.cos(theta), v / safe_w * (np.sin(theta + dtheta) - np.sin(theta)))
+    ay = np.where(straight, v * dt * np.sin(theta), -v / safe_w * (np.cos(theta + dtheta) - np.cos(theta)))
+    out = poses.copy()
+    out[:, 0] += ax
+    out[:, 1] += ay
+    out[:, 2] = _wrap(theta + dtheta)
     return out
 
 
@@ -100,6 +97,11 @@ class World:
         lidar: the scanner model (default: the LDS-01).
         max_events: how many recent collision events :attr:`events` keeps.
         start_time: the clock's value before the first step (seconds).
+        odom_error: (linear, angular) bounds of each robot's odometry scale error, as Stage's
+            ``odom_error``: every robot draws constant factors uniformly in [-e, +e] and its
+            odometry integrates (v (1 + e_v), w (1 + e_w)), so it drifts from the ground truth
+            as real wheel odometry does. (0, 0), the default, gives perfect odometry.
+        seed: seed for those draws (None: a fresh one).
 
     Thread safety: :meth:`set_command` may be called from other threads (ROS callbacks) while
     the owner steps; everything else belongs to the stepping thread.
@@ -108,7 +110,8 @@ class World:
     def __init__(self, grid: GridMap, robots: Sequence[RobotSpec], dt: float,
                  limits: Optional[DiffDriveLimits] = None, watchdog_timeout: float = 0.2,
                  lidar: Optional[LidarConfig] = None, max_events: int = 1000,
-                 start_time: float = 0.0) -> None:
+                 start_time: float = 0.0, odom_error: Sequence[float] = (0.0, 0.0),
+                 seed: Optional[int] = None) -> None:
         if not robots:
             raise ValueError("a world needs at least one robot")
         names = [r.name for r in robots]
@@ -138,6 +141,10 @@ class World:
         self._cmd_time = np.full(n, -np.inf)
         self.events: Deque[CollisionEvent] = collections.deque(maxlen=max_events)
         self.collision_counts = np.zeros(n, dtype=np.int64)
+        err = np.asarray(odom_error, dtype=np.float64).reshape(-1)
+        if err.shape != (2,) or not np.all(np.isfinite(err)) or np.any(err < 0) or np.any(err >= 1):
+            raise ValueError(f"odom_error must be (linear, angular) bounds in [0, 1), got {list(odom_error)}")
+        self.odom_scale = 1.0 + np.random.default_rng(seed).uniform(-1.0, 1.0, size=(n, 2)) * err
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
@@ -146,6 +153,7 @@ class World:
         """Put every robot back at its initial pose, stopped (stage_ros's ``reset_positions``)."""
         n = len(self.specs)
         self.poses = self.start.copy()  # ground truth, world frame
+        self._odom = np.zeros((n, 3))  # odometry, each robot's odom frame (= its start pose)
         self.velocities = np.zeros((n, 2))  # actual (v, w) of the last step
         self.wheel_positions = np.zeros((n, 2))  # left, right joint angles (rad)
         self.wheel_velocities = np.zeros((n, 2))
@@ -156,8 +164,12 @@ class World:
 
     @property
     def odom_poses(self) -> np.ndarray:
-        """(N, 3) odometry poses: each robot's pose relative to its start pose."""
-        return _relative(self.start, self.poses)
+        """(N, 3) odometry poses in each robot's odom frame (its start pose).
+
+        With perfect odometry this is the pose relative to the start; with ``odom_error`` it
+        is the integral of the scaled velocities and drifts away from that.
+        """
+        return self._odom.copy()
 
     def set_map(self, grid: GridMap) -> None:
         """Replace the walls (e.g. after map_server's ``change_map``); robots keep their poses."""
@@ -200,20 +212,7 @@ class World:
 
     def _integrate(self, cmd: np.ndarray) -> np.ndarray:
         """Poses after driving the exact arc of (v, w) for dt from the current poses."""
-        v, w = cmd[:, 0], cmd[:, 1]
-        dt = self.dt
-        theta = self.poses[:, 2]
-        dtheta = w * dt
-        straight = np.abs(dtheta) < 1e-9
-        safe_w = np.where(straight, 1.0, w)
-        # Arc: dx = v/w (sin(th + w dt) - sin th); as w -> 0 it tends to v dt cos th.
-        ax = np.where(straight, v * dt * np.cos(theta), v / safe_w * (np.sin(theta + dtheta) - np.sin(theta)))
-        ay = np.where(straight, v * dt * np.sin(theta), -v / safe_w * (np.cos(theta + dtheta) - np.cos(theta)))
-        out = self.poses.copy()
-        out[:, 0] += ax
-        out[:, 1] += ay
-        out[:, 2] = _wrap(theta + dtheta)
-        return out
+        return _integrate_arc(self.poses, cmd, self.dt)
 
     def _resolve_collisions(self, cand: np.ndarray) -> Tuple[np.ndarray, List[Tuple[int, str, int]]]:
         """Which moves are refused: returns the final positions and (robot, kind, other) blocks.
@@ -286,6 +285,7 @@ class World:
         right = (velocities[:, 0] + velocities[:, 1] * half_track) / self.limits.wheel_radius
         self.wheel_velocities = np.stack([left, right], axis=1)
         self.wheel_positions += self.wheel_velocities * self.dt
+        self._odom = _integrate_arc(self._odom, velocities * self.odom_scale, self.dt)
         return new_events
 
     def scan(self, robots: Optional[Sequence[int]] = None) -> np.ndarray:

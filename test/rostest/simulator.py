@@ -153,10 +153,13 @@ class SimulatorCheck(unittest.TestCase):
         self.assertGreater(travelled, 0.25)
         self.assertLess(travelled, 0.40)
         odom = self.msg("/turtle_0/odom", Odometry)
-        self.assertAlmostEqual(odom.pose.pose.position.x, -travelled, delta=1e-6)
+        # odom_error 0.05: the odometry has drifted by a constant scale within 5 %, not more.
+        self.assertNotAlmostEqual(odom.pose.pose.position.x, -travelled, delta=1e-6)
+        self.assertLess(abs(odom.pose.pose.position.x + travelled), 0.05 * travelled + 1e-9)
         self.assertEqual(odom.twist.twist.linear.x, 0.0)
         rospy.sleep(0.5)
         self.assert_pose(self.gt("turtle_0"), gt, 1e-9)  # still stopped
+        # fake_localization's map -> odom absorbs the drift: map -> base is the ground truth.
         self.assert_pose(self.tf_pose("turtle_0/base_footprint"), gt, 1e-3)
         js = self.msg("/turtle_0/joint_states", JointState)
         self.assertAlmostEqual(js.position[0], -travelled / 0.033, delta=1e-3)

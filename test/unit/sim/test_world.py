@@ -163,3 +163,17 @@ def test_reset_puts_robots_back():
     world.reset()
     assert world.poses[0] == pytest.approx([2.0, 5.0, 0.3])
     assert world.odom_poses[0] == pytest.approx([0.0, 0.0, 0.0])
+
+
+def test_odometry_drifts_with_odom_error_and_not_without():
+    world = World(open_room(), [RobotSpec("a", 2.0, 5.0, 0.0), RobotSpec("b", 2.0, 7.0, 0.0)], DT,
+                  odom_error=(0.1, 0.2), seed=4)
+    scale = world.odom_scale
+    assert np.all(np.abs(scale - 1.0) <= [0.1, 0.2]) and np.all(scale != 1.0)
+    run(world, 2.0, {"a": (0.2, 0.0), "b": (0.0, 0.5)})
+    assert world.poses[0, 0] == pytest.approx(2.4)
+    assert world.odom_poses[0] == pytest.approx([0.4 * scale[0, 0], 0.0, 0.0], abs=1e-9)
+    assert world.odom_poses[1, 2] == pytest.approx(1.0 * scale[1, 1], abs=1e-9)
+    assert world.poses[1, 2] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="odom_error"):
+        World(open_room(), [RobotSpec("a", 2.0, 5.0)], DT, odom_error=(1.5, 0.0))
