@@ -152,6 +152,7 @@ class Costmap:
         # apply (and turn unknown static cells into the obstacle layer's free value)
         self.touched = np.zeros((height, width), dtype=bool)
         self.costs = np.full((height, width), default, dtype=np.uint8)
+        self._version = getattr(self, "_version", 0) + 1
 
     @property
     def size_m(self) -> Tuple[float, float]:
@@ -375,6 +376,7 @@ class Costmap:
         return base
 
     def _recompute(self, r0: int, r1: int, c0: int, c1: int) -> None:
+        self._version += 1
         p = self.params
         if not p.inflation_layer:
             self.costs[r0:r1, c0:c1] = self._base(r0, r1, c0, c1)
@@ -421,16 +423,21 @@ class Costmap:
         poses = np.asarray(poses, dtype=float).reshape(-1, 3)
         outline = self._outline(spacing)
         c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        px = poses[:, 0:1] + c * outline[None, :, 0] - s * outline[None, :, 1]
-        py = poses[:, 1:2] + s * outline[None, :, 0] + c * outline[None, :, 1]
-        mx, my, inside = self.world_to_cells(np.column_stack((px.ravel(), py.ravel())))
-        cost = np.full(mx.shape, NO_INFORMATION, dtype=np.int32)
-        cost[inside] = self.costs[my[inside], mx[inside]]
-        cost = cost.reshape(px.shape)
+        inv = 1.0 / self.resolution
+        # cell coordinates straight away (no intermediate (N, 2) arrays: this is the hot loop)
+        fx = (poses[:, 0:1] - self.origin[0] + c * outline[None, :, 0] - s * outline[None, :, 1]) * inv
+        fy = (poses[:, 1:2] - self.origin[1] + s * outline[None, :, 0] + c * outline[None, :, 1]) * inv
+        mx = np.floor(fx).astype(np.int64)
+        my = np.floor(fy).astype(np.int64)
+        inside = (mx >= 0) & (mx < self.width) & (my >= 0) & (my < self.height)
+        # unknown outside the grid, via a padded lookup instead of boolean scatter
+        padded = self._padded_costs()
+        cost = padded[np.where(inside, my + 1, 0), np.where(inside, mx + 1, 0)].astype(np.int32)
         worst = cost.max(axis=1)
-        cmx, cmy, cin = self.world_to_cells(poses[:, :2])
-        centre = np.full(len(poses), NO_INFORMATION, dtype=np.int32)
-        centre[cin] = self.costs[cmy[cin], cmx[cin]]
+        cmx = np.floor((poses[:, 0] - self.origin[0]) * inv).astype(np.int64)
+        cmy = np.floor((poses[:, 1] - self.origin[1]) * inv).astype(np.int64)
+        cin = (cmx >= 0) & (cmx < self.width) & (cmy >= 0) & (cmy < self.height)
+        centre = padded[np.where(cin, cmy + 1, 0), np.where(cin, cmx + 1, 0)].astype(np.int32)
         if len(self.footprint) >= 3:
             bad = (cost == LETHAL_OBSTACLE).any(axis=1) | (cost == NO_INFORMATION).any(axis=1) | ~cin
             # a legal footprint scores the worst outline cell (footprintCost) or its centre cell
@@ -440,11 +447,27 @@ class Costmap:
             result = np.where(bad, -1, centre)
         return result.astype(np.int32)
 
+    def _padded_costs(self) -> np.ndarray:
+        """``costs`` with a one-cell NO_INFORMATION border, cached until ``costs`` changes."""
+        key = (id(self.costs), self.costs.ctypes.data, self._version)
+        if getattr(self, "_pad_key", None) != key:
+            self._pad = np.pad(self.costs, 1, constant_values=NO_INFORMATION)
+            self._pad_key = key
+        return self._pad
+
     def _outline(self, spacing: Optional[float]) -> np.ndarray:
+        spacing = spacing or self.resolution * 0.5
+        cached = getattr(self, "_outline_cache", None)
+        if cached is not None and cached[0] == spacing:
+            return cached[1]
+        out = self._make_outline(spacing)
+        self._outline_cache = (spacing, out)
+        return out
+
+    def _make_outline(self, spacing: float) -> np.ndarray:
         fp = self.footprint if len(self.footprint) >= 3 else np.zeros((1, 2))
         if len(fp) < 3:
             return fp
-        spacing = spacing or self.resolution * 0.5
         pts = []
         for i in range(len(fp)):
             a, b = fp[i], fp[(i + 1) % len(fp)]
