@@ -412,6 +412,19 @@ def _distance(a: XY, b: XY) -> float:
     return math.hypot(a[0] - b[0], a[1] - b[1])
 
 
+def last_attempts(mission_summary: Optional[Mapping[str, Any]]) -> Dict[str, Tuple[str, float, float, str]]:
+    """Per agent, the goal of its latest attempt: (goal id, x, y, outcome), from the attempt history."""
+    latest: Dict[str, Tuple[float, Tuple[str, float, float, str]]] = {}
+    for goal in (mission_summary or {}).get("goals", []):
+        for attempt in goal.get("history") or []:
+            agent, end = attempt.get("agent"), attempt.get("end")
+            when = float(end if end is not None else attempt.get("start") or 0.0)
+            if agent is not None and (agent not in latest or when >= latest[agent][0]):
+                latest[agent] = (when, (str(goal.get("goal")), float(goal.get("x")), float(goal.get("y")),
+                                        str(attempt.get("outcome"))))
+    return {agent: info for agent, (_when, info) in latest.items()}
+
+
 def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: GeneratedMap,
               occ: OccupancyMap, plans: Sequence[RobotPlan], recordings: Mapping[str, Recording],
               mission_summary: Optional[Mapping[str, Any]], dispatcher_code: Optional[int],
@@ -422,10 +435,14 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: Gener
     confirmed, dispatcher timed out); :func:`failures` adds the mission's own.
     """
     robots: Dict[str, Any] = {}
+    last = last_attempts(mission_summary)
     for plan in plans:
         rec = recordings.get(plan.name, Recording([], []))
         final = rec.driven[-1] if rec.driven else None
-        last_goal = (plan.goals[-1].x, plan.goals[-1].y)
+        # The goal this robot worked on last (another robot's, if the dispatcher reassigned one).
+        goal_id, gx, gy, outcome = last.get(plan.name, (f"{plan.name}_g{len(plan.goals) - 1}", plan.goals[-1].x,
+                                                        plan.goals[-1].y, None))
+        last_goal = (gx, gy)
         robots[plan.name] = {
             "start": [_r(plan.start.x), _r(plan.start.y), _r(plan.start.yaw)],
             "goals": [[_r(g.x), _r(g.y), _r(g.yaw)] for g in plan.goals],
@@ -433,6 +450,8 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: Gener
             "planned_m": [_r(path_length(p)) for p in rec.plans],
             "pose_samples": len(rec.driven),
             "final_xy": [_r(final[0]), _r(final[1])] if final else None,
+            "last_goal": goal_id,
+            "last_goal_outcome": outcome,
             "final_distance_to_last_goal_m": _r(_distance(final, last_goal)) if final else None,
             "collisions": rec.collisions,
         }

@@ -326,3 +326,18 @@ def test_graph_dot_is_rqt_graphs_nodes_topics_view():
     # rqt_graph's "hide debug": no rosout, no clock, and not the demo's own observer node.
     assert "/rosout" not in dot and "/clock" not in dot and "/run_demo" not in dot
     assert dot.count("{") == dot.count("}")
+
+
+def test_last_attempt_follows_reassigned_goals():
+    mission = {"goals": [
+        {"goal": "turtle_0_g0", "x": 1.0, "y": 2.0, "history": [
+            {"agent": "turtle_0", "start": 0.0, "end": 70.0, "outcome": "ABORTED"},
+            {"agent": "turtle_1", "start": 70.0, "end": 90.0, "outcome": "SUCCEEDED"}]},
+        {"goal": "turtle_1_g0", "x": 3.0, "y": 0.5, "history": [
+            {"agent": "turtle_1", "start": 0.0, "end": 20.0, "outcome": "SUCCEEDED"}]},
+        {"goal": "turtle_0_g1", "x": -1.0, "y": 0.0, "history": [
+            {"agent": "turtle_0", "start": 70.0, "end": None, "outcome": "LOST"}]}]}
+    last = demo.last_attempts(mission)
+    assert last["turtle_1"] == ("turtle_0_g0", 1.0, 2.0, "SUCCEEDED")
+    assert last["turtle_0"] == ("turtle_0_g1", -1.0, 0.0, "LOST")
+    assert demo.last_attempts(None) == {}
