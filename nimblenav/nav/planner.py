@@ -233,6 +233,8 @@ class NavfnPlanner:
                   costs: Optional[np.ndarray] = None) -> PlanResult:
         """Plan from ``start`` to ``goal`` (world poses in the costmap frame) on ``costs`` (default: the master)."""
         grid = costmap.costs if costs is None else costs
+        if not all(math.isfinite(v) for v in (*start[:2], *goal[:2])):
+            return PlanResult(reason=f"The start {start[:2]} or goal {goal[:2]} position is not finite.")
         s = costmap.world_to_map(start[0], start[1])
         if s is None:
             return PlanResult(reason="The robot's start position is off the global costmap. Planning will always "

@@ -114,7 +114,7 @@ def test_make_plan_goes_round_the_wall_and_never_through_it() -> None:
 
 
 @pytest.mark.parametrize("goal, words", [((9.0, 0.5), "off the global costmap"), ((1.5, 0.5), "occupied"),
-                                         ((2.3, 1.8), "unknown")])
+                                         ((2.3, 1.8), "unknown"), ((math.nan, 1.0), "not finite")])
 def test_make_plan_refuses_bad_goals_with_a_reason(goal, words) -> None:
     res = NavfnPlanner().make_plan(corridor_costmap(), (0.5, 0.5, 0.0), (goal[0], goal[1], 0.0))
     assert not res.ok and words in res.reason
