@@ -9,7 +9,11 @@ medians are reported. Intermediate variants are timed too, to show where the tim
 The weights are random (He init) unless ``--checkpoint`` is given: speed does not depend on
 them, and the mask IoU (fast vs fp32 masks, road class) is computed on a generated road scene.
 
-Usage: python bench/unet_inference.py [--repeats 5] [--threads N] [--checkpoint best.pt]
+Both wall time and process CPU time are recorded; the summary line uses ``--clock`` (wall by
+default). On a machine shared with other jobs, wall time is meaningless and CPU time with
+``--threads 1`` is the steadier comparison.
+
+Usage: python bench/unet_inference.py [--repeats 5] [--threads N] [--clock wall|cpu] [--checkpoint best.pt]
 Ends with: ``unet_inference: naive_ms=... fast_ms=... speedup=... mask_iou=...``
 """
 from __future__ import annotations
@@ -18,7 +22,7 @@ import argparse
 import os
 import statistics
 import time
-from typing import Callable, Dict, List
+from typing import Callable, Dict, List, Tuple
 
 import torch
 
@@ -30,10 +34,11 @@ from nimblenav.segmentation.unet.metrics import confusion
 from nimblenav.segmentation.unet.model import UNet, count_parameters
 
 
-def _timed(fn: Callable[[], torch.Tensor]) -> float:
-    t0 = time.perf_counter()
+def _timed(fn: Callable[[], torch.Tensor]) -> Tuple[float, float]:
+    """Wall seconds and process CPU seconds (all threads) of one call."""
+    t0, c0 = time.perf_counter(), time.process_time()
     fn()
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def main() -> None:
@@ -45,6 +50,10 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     ap.add_argument("--checkpoint", help="time a trained checkpoint instead of random weights")
     ap.add_argument("--no-variants", action="store_true", help="only naive vs fast")
+    ap.add_argument(
+        "--clock", choices=("wall", "cpu"), default="wall",
+        help="clock of the summary line: wall time, or process CPU time (steadier on a loaded machine)",
+    )
     args = ap.parse_args()
     if args.threads > 0:
         torch.set_num_threads(args.threads)
@@ -97,21 +106,32 @@ def main() -> None:
             variants["fast+torchscript"] = lambda: jit_net(x)
 
     outputs = {name: fn() for name, fn in variants.items()}  # warm-up (oneDNN primitives, traces)
-    times: Dict[str, List[float]] = {name: [] for name in variants}
+    wall: Dict[str, List[float]] = {name: [] for name in variants}
+    cpu: Dict[str, List[float]] = {name: [] for name in variants}
     for _ in range(args.repeats):
         for name, fn in variants.items():
-            times[name].append(_timed(fn))
-    med = {name: statistics.median(ts) * 1000 for name, ts in times.items()}
+            w, c = _timed(fn)
+            wall[name].append(w)
+            cpu[name].append(c)
+    wall_ms = {name: statistics.median(ts) * 1000 for name, ts in wall.items()}
+    cpu_ms = {name: statistics.median(ts) * 1000 for name, ts in cpu.items()}
+    med = wall_ms if args.clock == "wall" else cpu_ms
 
     ref = outputs["naive"][0, 0].float().numpy() > 0
-    print(f"{'variant':28s} {'median ms':>10s} {'speedup':>8s} {'mask IoU vs fp32':>17s}")
+    print(f"{'variant':26s} {'wall ms':>9s} {'speedup':>8s} {'cpu ms':>9s} {'speedup':>8s} {'mask IoU vs fp32':>17s}")
     for name in variants:
         mask = outputs[name][0, 0].float().numpy() > 0
         iou = confusion(mask, ref).iou
-        print(f"{name:28s} {med[name]:10.1f} {med['naive'] / med[name]:8.2f} {iou:17.4f}")
+        print(
+            f"{name:26s} {wall_ms[name]:9.1f} {wall_ms['naive'] / wall_ms[name]:8.2f} "
+            f"{cpu_ms[name]:9.1f} {cpu_ms['naive'] / cpu_ms[name]:8.2f} {iou:17.4f}"
+        )
     fast_mask = outputs["fast"][0, 0].float().numpy() > 0
     mask_iou = confusion(fast_mask, ref).iou
-    print(f"fast path: {fast_net.describe()}; road fraction {ref.mean():.3f}; load avg {os.getloadavg()[0]:.1f}")
+    print(
+        f"fast path: {fast_net.describe()}; road fraction {ref.mean():.3f}; load avg {os.getloadavg()[0]:.1f}; "
+        f"summary clock: {args.clock} (medians of {args.repeats})"
+    )
     print(
         f"unet_inference: naive_ms={med['naive']:.0f} fast_ms={med['fast']:.0f} "
         f"speedup={med['naive'] / med['fast']:.2f} mask_iou={mask_iou:.4f}"
