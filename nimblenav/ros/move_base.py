@@ -367,7 +367,8 @@ class MoveBaseNode(ex.Backend):
         if not result.ok:
             rospy.logwarn_throttle(1.0, result.reason)
             return None
-        self.plan_pub.publish(_path_msg(result.poses, frame, rospy.Time.now()))
+        if self.plan_pub.get_num_connections() > 0:  # building Path messages is not free in Python
+            self.plan_pub.publish(_path_msg(result.poses, frame, rospy.Time.now()))
         return result.poses
 
     def set_plan(self, plan: np.ndarray) -> bool:
@@ -387,8 +388,10 @@ class MoveBaseNode(ex.Backend):
             result = self.controller.compute(self.local_cm.costmap, robot_local, velocity, to_local, robot_global)
         stamp = rospy.Time.now()
         frame = self.p.local_costmap.global_frame
-        self.gplan_pub.publish(_path_msg(result.local_plan, frame, stamp))
-        self.lplan_pub.publish(_path_msg(result.trajectory, frame, stamp))
+        if self.gplan_pub.get_num_connections() > 0:
+            self.gplan_pub.publish(_path_msg(result.local_plan, frame, stamp))
+        if self.lplan_pub.get_num_connections() > 0:
+            self.lplan_pub.publish(_path_msg(result.trajectory, frame, stamp))
         if not result.ok:
             rospy.logdebug("The local planner could not find a valid plan: %s", result.reason)
             return None
