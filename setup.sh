@@ -80,8 +80,20 @@ if [ "$(cat "$STAMP" 2>/dev/null)" != "$WANT" ]; then
 fi
 
 # --- catkin workspace --------------------------------------------------------------------
-mkdir -p "$WS/src"
-ln -sfn "$ROOT" "$WS/src/nimblenav"
+# The package folder in src/ links each top-level entry of the repository, not the repository
+# itself: a link to the whole tree would put .ws inside the package, and rosrun (find -L over the
+# package) would then see every executable several times through the loop.
+PKG="$WS/src/nimblenav"
+[ -L "$PKG" ] && rm -f "$PKG"
+mkdir -p "$PKG"
+for entry in "$PKG"/* "$PKG"/.[!.]*; do
+  [ -L "$entry" ] && [ ! -e "$ROOT/$(basename "$entry")" ] && rm -f "$entry"
+done
+for entry in "$ROOT"/* "$ROOT"/.[!.]*; do
+  name="$(basename "$entry")"
+  case "$name" in .ws|.venv|.git|out|'.[!.]*'|'*') continue ;; esac
+  [ -e "$entry" ] && ln -sfn "$entry" "$PKG/$name"
+done
 [ "$PLATFORM" = noetic-focal ] && set +u && . /opt/ros/noetic/setup.bash && set -u
 log "building catkin workspace $WS"
 export PATH="$VENV/bin:$PATH"
