@@ -4,7 +4,8 @@ For N = 2, 4, 8 (``--robots``): a generated 10 x 6 m room with pillars (0.05 m c
 ``map_server``, the ``simulator`` (target real-time factor ``--rtf``, sim time) and per robot
 ``fake_localization`` + ``move_base`` (the shipped YAML, via launch/include/navigation.launch).
 Robots start in a column on the left and shuttle between their start and a mirrored goal on the
-right, so their paths cross. Each N runs in its own ROS master (a worker subprocess) for
+right, so their paths cross (the room is crowded at 8: expect waiting and detours). Each N runs
+in its own ROS master (a worker subprocess) for
 ``--duration`` wall seconds after every action server is up, and reports the achieved real-time
 factor (sim seconds per wall second), the CPU used by each robot's nodes (move_base +
 fake_localization, % of one core, from /proc) and the goals reached / aborted. Last line:
@@ -117,8 +118,9 @@ def worker(n: int, duration: float, rtf: float) -> Dict[str, float]:
     launch = os.path.join(tmp, "fleet.launch")
     with open(launch, "w") as f:
         f.write(launch_xml(map_yaml, starts, rtf))
-    proc = subprocess.Popen(["roslaunch", "-p", str(port), launch], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    log = open(os.path.join(tmp, "roslaunch.log"), "w")  # noqa: SIM115 (closed in finally)
+    proc = subprocess.Popen(["roslaunch", "-p", str(port), launch], stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
     try:
         import actionlib
         import rospy
@@ -135,9 +137,13 @@ def worker(n: int, duration: float, rtf: float) -> Dict[str, float]:
                     raise
                 time.sleep(0.5)
         clients = [actionlib.SimpleActionClient(f"/turtle_{i}/move_base", MoveBaseAction) for i in range(n)]
-        for c in clients:
-            if not c.wait_for_server(rospy.Duration(120.0)):
-                raise RuntimeError("a move_base action server did not come up")
+        up_deadline = time.monotonic() + 120.0  # wall clock: /clock may not tick yet
+        for i, c in enumerate(clients):
+            while not c.wait_for_server(rospy.Duration(1.0)):
+                if time.monotonic() > up_deadline or rospy.is_shutdown():
+                    with open(log.name) as f:
+                        tail = f.read()[-3000:]
+                    raise RuntimeError(f"/turtle_{i}/move_base did not come up; roslaunch said:\n{tail}")
 
         def send(i: int, target: Tuple[float, float, float]) -> None:
             g = MoveBaseGoal()
@@ -147,6 +153,19 @@ def worker(n: int, duration: float, rtf: float) -> Dict[str, float]:
             g.target_pose.pose.orientation.w = 1.0
             clients[i].send_goal(g)
 
+        from nav_msgs.msg import Odometry
+
+        driven = [0.0] * n
+        last: Dict[int, Tuple[float, float]] = {}
+
+        def on_gt(msg: Odometry, i: int) -> None:
+            p = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+            if i in last:
+                driven[i] += float(np.hypot(p[0] - last[i][0], p[1] - last[i][1]))
+            last[i] = p
+
+        for i in range(n):
+            rospy.Subscriber(f"/turtle_{i}/base_pose_ground_truth", Odometry, on_gt, callback_args=i, queue_size=5)
         pids = descendants(proc.pid)
         cpu0 = cpu_seconds(pids, "move_base") + cpu_seconds(pids, "fake_localization")
         all0 = cpu_seconds(pids, "")
@@ -171,8 +190,9 @@ def worker(n: int, duration: float, rtf: float) -> Dict[str, float]:
         wall = wall1 - wall0
         return {"n": n, "rtf": (sim1 - sim0) / wall, "cpu_per_robot_pct": 100.0 * (cpu1 - cpu0) / wall / n,
                 "cpu_total_pct": 100.0 * (all1 - all0) / wall, "reached": reached, "aborted": aborted,
-                "sim_s": sim1 - sim0}
+                "sim_s": sim1 - sim0, "driven_m": float(np.mean(driven))}
     finally:
+        log.close()
         os.killpg(proc.pid, signal.SIGINT)
         try:
             proc.wait(timeout=20)
@@ -202,7 +222,7 @@ def main() -> None:
         results[n] = r
         print(f"{n} robots: rtf {r['rtf']:.2f} (target {args.rtf}), cpu per robot {r['cpu_per_robot_pct']:.0f} % "
               f"of a core, all nodes {r['cpu_total_pct']:.0f} %, goals reached {r['reached']}, aborted "
-              f"{r['aborted']} in {r['sim_s']:.0f} sim s")
+              f"{r['aborted']} in {r['sim_s']:.0f} sim s, {r['driven_m']:.1f} m driven per robot")
     last = results[max(results)] if results else {"cpu_per_robot_pct": float("nan")}
     rtfs = " ".join(f"rtf_{n}={results[n]['rtf']:.2f}" if n in results else f"rtf_{n}=nan" for n in args.robots)
     print(f"fleet: {rtfs} cpu_per_robot_pct={last['cpu_per_robot_pct']:.0f}")
