@@ -83,8 +83,8 @@ class DemoOptions:
     sim: str = "lite"
     sim_speed: float = 1.0
     out: str = "out/demo"
-    timeout: float = 300.0
-    goal_timeout: float = 120.0
+    timeout: float = 0.0  # 0: from the goals' distances (mission_timeout)
+    goal_timeout: float = 0.0  # 0: per goal, from its distance (goal_timeouts)
     startup_timeout: float = 90.0
 
 
@@ -126,9 +126,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="also start rviz (needs a display; under Xvfb set LIBGL_ALWAYS_SOFTWARE=1)")
     run = p.add_argument_group("run")
     run.add_argument("--out", default="out/demo", help="output folder (map, YAMLs, logs, summary, PNG)")
-    run.add_argument("--timeout", type=float, default=300.0, help="whole mission limit, wall seconds")
-    run.add_argument("--goal-timeout", type=float, default=120.0,
-                     help="the dispatcher's limit per goal, seconds")
+    run.add_argument("--timeout", type=float, default=0.0,
+                     help="whole mission limit, seconds (0: from the goals' distances)")
+    run.add_argument("--goal-timeout", type=float, default=0.0,
+                     help="the dispatcher's limit per goal, seconds (0: per goal, from its distance)")
     run.add_argument("--startup-timeout", type=float, default=90.0,
                      help="limit for the stack to come up and localise, wall seconds")
     return p
@@ -142,8 +143,9 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
         raise DemoError(f"--goals-per-robot must be at least 1, got {args.goals_per_robot}")
     for name in ("timeout", "goal_timeout", "startup_timeout", "sim_speed"):
         value = getattr(args, name)
-        if not (math.isfinite(value) and value > 0):
-            raise DemoError(f"--{name.replace('_', '-')} must be a positive number of seconds, got {value}")
+        auto = name in ("timeout", "goal_timeout") and value == 0  # 0 = work it out
+        if not (math.isfinite(value) and (value > 0 or auto)):
+            raise DemoError(f"--{name.replace('_', '-')} must be a positive number, got {value}")
     if not (math.isfinite(args.arena_size_m) and 1.0 <= args.arena_size_m <= 15.0):
         raise DemoError(f"--arena-size must be between 1 and 15 m, got {args.arena_size_m}")
     if args.maze_cells < 1:
@@ -233,15 +235,48 @@ def robots_document(plans: Sequence[RobotPlan]) -> Dict[str, Any]:
                        for p in plans]}
 
 
-def mission_document(plans: Sequence[RobotPlan], goal_timeout: float, name: str = "demo") -> Dict[str, Any]:
-    """The goal dispatcher's mission: each robot's own goals in order (nimblenav.mission's format).
+#: A TurtleBot3 Burger's top speed (m/s), for the time a goal may take.
+BURGER_MAX_SPEED = 0.22
+
+
+def goal_timeouts(plans: Sequence[RobotPlan], fixed: float = 0.0) -> Dict[str, float]:
+    """The dispatcher's limit for each goal (by id): ``fixed`` if given, else from its distance.
+
+    Why from the distance: a goal 25 m away on a user's large map needs two minutes at a
+    Burger's 0.22 m/s, a goal in the arena twenty seconds. The limit is 30 s plus three times
+    the straight-line time from the previous pose (paths wind; recoveries take time), at
+    least 60 s.
+    """
+    out: Dict[str, float] = {}
+    for plan in plans:
+        previous = (plan.start.x, plan.start.y)
+        for i, goal in enumerate(plan.goals):
+            travel = _distance(previous, (goal.x, goal.y)) / BURGER_MAX_SPEED
+            out[f"{plan.name}_g{i}"] = float(fixed) if fixed > 0 else round(max(60.0, 30.0 + 3.0 * travel), 1)
+            previous = (goal.x, goal.y)
+    return out
+
+
+def mission_timeout(plans: Sequence[RobotPlan], timeouts: Mapping[str, float], fixed: float = 0.0) -> float:
+    """The whole mission's limit: ``fixed`` if given, else twice the busiest robot's goal limits
+    plus a minute (room for a failed goal to be retried and handed to another robot)."""
+    if fixed > 0:
+        return float(fixed)
+    busiest = max(sum(timeouts[f"{p.name}_g{i}"] for i in range(len(p.goals))) for p in plans)
+    return round(60.0 + 2.0 * busiest, 1)
+
+
+def mission_document(plans: Sequence[RobotPlan], timeouts: Mapping[str, float], name: str = "demo") -> Dict[str, Any]:
+    """The goal dispatcher's mission: each robot's own goals in order (nimblenav.mission's format),
+    each with its own ``timeout_s``.
 
     ``reassign_waypoints`` lets another robot finish a goal its robot could not reach: the
     dispatcher's cooperative behaviour, which the summary then shows.
     """
-    return {"name": name, "frame_id": "map", "goal_timeout_s": float(goal_timeout), "max_attempts": 2,
+    return {"name": name, "frame_id": "map", "goal_timeout_s": float(max(timeouts.values())), "max_attempts": 2,
             "reassign_waypoints": True, "agents": [p.name for p in plans],
-            "waypoints": {p.name: [{"id": f"{p.name}_g{i}", "x": _r(g.x), "y": _r(g.y), "yaw": _r(g.yaw)}
+            "waypoints": {p.name: [{"id": f"{p.name}_g{i}", "x": _r(g.x), "y": _r(g.y), "yaw": _r(g.yaw),
+                                    "timeout_s": timeouts[f"{p.name}_g{i}"]}
                                    for i, g in enumerate(p.goals)] for p in plans}}
 
 
@@ -400,7 +435,7 @@ def build_traces(plans: Sequence[RobotPlan], recordings: Mapping[str, Recording]
         rec = recordings.get(plan.name, Recording([], []))
         own = per_agent.get(plan.name, [])
         ok = sum(1 for g in own if g.get("result") == "SUCCEEDED")
-        result = f"{ok}/{len(own)} goals" if own else "no result"
+        result = f"{ok}/{len(own)} goals" if own else ("0 goals" if mission_summary else "no result")
         traces[plan.name] = RobotTrace(start=(plan.start.x, plan.start.y),
                                        goals=[(g.x, g.y) for g in plan.goals],
                                        planned=[list(p) for p in rec.plans], driven=list(rec.driven),

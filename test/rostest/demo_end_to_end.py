@@ -92,8 +92,7 @@ class DemoEndToEnd(unittest.TestCase):
 
     def test_2_demo_reaches_every_goal(self) -> None:
         out = os.path.join(self.out, "demo")
-        proc = self.run_demo("--out", out, "--goals-per-robot", "1", "--timeout", "150",
-                             "--startup-timeout", "120")
+        proc = self.run_demo("--out", out, "--goals-per-robot", "1", "--startup-timeout", "120")
         self.assertEqual(proc.returncode, 0, f"run_demo failed:\n{proc.stdout[-4000:]}")
         self.assertIn("SUCCEEDED", proc.stdout)
         for step in range(1, 9):

@@ -70,6 +70,7 @@ def test_defaults_are_the_readme_run():
     (["--robots", "0"], "--robots"),
     (["--goals-per-robot", "0"], "--goals-per-robot"),
     (["--timeout", "-3"], "--timeout"),
+    (["--goal-timeout", "inf"], "--goal-timeout"),
     (["--sim-speed", "nan"], "--sim-speed"),
     (["--method", "unet"], "--checkpoint"),
     (["--method", "unet", "--checkpoint", "/nonexistent/unet.pt"], "no such file"),
@@ -127,13 +128,14 @@ def test_robots_document_is_what_launch_gen_reads(built):
 
 def test_mission_document_is_what_the_dispatcher_accepts(built, tmp_path):
     occ, plans = built["occ"], built["plans"]
-    doc = demo.mission_document(plans, goal_timeout=77.0)
+    doc = demo.mission_document(plans, demo.goal_timeouts(plans, 77.0))
     path = demo.dump_yaml(str(tmp_path / "mission.yaml"), doc, "# header")
     with open(path, encoding="utf-8") as handle:
         text = handle.read()
     assert text.startswith("# header\n")
     mission = parse_mission(yaml.safe_load(text), None, grid_check(occ.data, occ.resolution, occ.origin))
     assert mission.agents == ("turtle_0", "turtle_1") and mission.goal_timeout_s == 77.0
+    assert all(mission.timeout_for(g) == 77.0 for g in mission.goals)
     own = [g for g in mission.goals if g.agent == "turtle_1"]
     np.testing.assert_allclose([(g.x, g.y) for g in own], [(g.x, g.y) for g in plans[1].goals], atol=1e-3)
     assert [g.order for g in own] == [0, 1]
@@ -341,3 +343,17 @@ def test_last_attempt_follows_reassigned_goals():
     assert last["turtle_1"] == ("turtle_0_g0", 1.0, 2.0, "SUCCEEDED")
     assert last["turtle_0"] == ("turtle_0_g1", -1.0, 0.0, "LOST")
     assert demo.last_attempts(None) == {}
+
+
+def test_goal_limits_grow_with_distance():
+    plans = _plans()
+    limits = demo.goal_timeouts(plans)
+    assert set(limits) == {"turtle_0_g0", "turtle_0_g1", "turtle_1_g0"}
+    # turtle_0: 1.5 m, then 1.0 m from its first goal; turtle_1: 0.71 m. Short hops get the floor.
+    assert limits["turtle_0_g0"] == pytest.approx(max(60.0, 30 + 3 * 1.5 / 0.22), abs=0.1)
+    assert limits["turtle_0_g1"] == 60.0 and limits["turtle_1_g0"] == 60.0
+    far = [RobotPlan("turtle_0", Pose2D(0.0, 0.0), (Pose2D(22.0, 0.0),))]
+    assert demo.goal_timeouts(far)["turtle_0_g0"] == pytest.approx(30 + 3 * 100, abs=0.1)
+    assert demo.mission_timeout(plans, limits) == pytest.approx(60 + 2 * (limits["turtle_0_g0"] + 60.0), abs=0.1)
+    assert demo.mission_timeout(plans, limits, fixed=99.0) == 99.0
+    assert set(demo.goal_timeouts(plans, 45.0).values()) == {45.0}
