@@ -201,7 +201,7 @@ def train(cfg: TrainConfig) -> List[Dict[str, Any]]:
         optim.load_state_dict(ck["optimizer_state"])
         sched.load_state_dict(ck["scheduler_state"])
         history, best, start = list(ck.get("history", [])), ck.get("best_value"), int(ck["epoch"])
-        torch.set_rng_state(ck["torch_rng"])
+        torch.set_rng_state(ck["torch_rng"].cpu())
         print(f"train_unet: resumed from {last_path} after epoch {start}")
     gen = torch.Generator().manual_seed(cfg.seed)
     val_loader = DataLoader(val_ds, batch_size=cfg.batch_size, num_workers=cfg.workers, collate_fn=collate_pairs)
