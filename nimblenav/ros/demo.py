@@ -29,6 +29,7 @@ import dataclasses
 import json
 import logging
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -360,6 +361,15 @@ class GraphSnapshot:
 
         atomic_write_text(self.path, demo.graph_dot(publishers, subscribers))
         LOG.info("   ROS graph (the paper's Fig. 13) written to %s", self.path)
+        if shutil.which("dot"):  # Graphviz, where installed: the picture too
+            png = os.path.splitext(self.path)[0] + ".png"
+            result = subprocess.run(["dot", "-Tpng", self.path, "-o", png + ".tmp"], check=False,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=60)
+            if result.returncode == 0:
+                os.replace(png + ".tmp", png)  # atomic, as every output
+                LOG.info("   ... and drawn as %s", png)
+            else:
+                LOG.warning("   Graphviz could not draw %s: %s", self.path, result.stderr.decode()[-300:])
 
 
 def start_xvfb(env: Dict[str, str], logs: str) -> Child:
