@@ -45,8 +45,8 @@ class RoadScene:
     Attributes:
         image: BGR uint8, H x W x 3.
         road: bool H x W, the road surface (True = road = free for a ground robot).
-        centerline: bool H x W, Mnih-style label (centrelines 7 px thick), clipped to ``road``'s
-            union with itself (it may be wider than a narrow street, as in the real labels).
+        centerline: bool H x W, Mnih-style label (centrelines 7 px thick, whatever the road's
+            real width, as in the Massachusetts labels).
         occluded: bool H x W, road pixels hidden under tree canopy in ``image``.
         roads: the road polylines and widths.
         seed: the seed that reproduces this scene.
