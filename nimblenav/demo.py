@@ -538,8 +538,9 @@ def failures(summary: Mapping[str, Any], problems: Sequence[str] = ()) -> List[s
     for goal in mission.get("goals", []):
         if goal.get("result") != "SUCCEEDED":
             text = f": {goal['text']}" if goal.get("text") else ""
-            out.append(f"goal {goal.get('goal')} ({goal.get('x')}, {goal.get('y')}) {goal.get('result')} "
-                       f"for {goal.get('agent')} after {goal.get('attempts')} attempt(s){text}")
+            who = (f"for {goal['agent']} after {goal.get('attempts')} attempt(s)" if goal.get("agent")
+                   else "before any robot tried it")
+            out.append(f"goal {goal.get('goal')} ({goal.get('x')}, {goal.get('y')}) {goal.get('result')} {who}{text}")
     for name in mission.get("dropped_agents") or []:
         reason = (mission.get("agents") or {}).get(name, {}).get("reason") or "lost"
         out.append(f"{name} was dropped from the mission: {reason}")

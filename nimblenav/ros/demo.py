@@ -45,6 +45,8 @@ from nimblenav.mission import MissionError, grid_check, parse_mission
 
 LOG = logging.getLogger("nimblenav.demo")
 STEPS = 8
+#: Exit status after Ctrl-C or SIGTERM (the shell's 128 + SIGINT).
+EXIT_INTERRUPTED = 130
 #: Initial poses must be confirmed this closely on amcl_pose (fake_localization: exactly).
 POSE_XY_TOL, POSE_YAW_TOL = 0.05, 0.05
 #: Driven-path samples closer than this to the previous one are dropped (m).
@@ -148,7 +150,7 @@ class Launch:
         """roslaunch first (it stops its nodes), then the master."""
         if self.roslaunch is not None:
             self.roslaunch.stop()
-        self.master.stop(5.0)
+        self.master.stop(10.0)
 
 
 def _signal_group(pgid: int, sig: signal.Signals) -> None:
@@ -310,34 +312,42 @@ def node_executable(name: str, pkg: str = "nimblenav") -> str:
 
 def run_dispatcher(opts: demo.DemoOptions, mission_yaml: str, summary_path: str, log_path: str,
                    env: Dict[str, str], alive: Callable[[], Optional[str]],
-                   on_tick: Callable[[], None] = lambda: None) -> Optional[int]:
+                   children: List[Child], on_tick: Callable[[], None] = lambda: None) -> Optional[int]:
     """Run ``goal_dispatcher`` one-shot to the mission's end; its exit code (None if it hung).
 
-    ``on_tick`` is called every 0.2 s while it runs (the graph snapshot).
+    It is appended to ``children`` at once, so that an interrupt stops it too (SIGINT: it
+    cancels its goals and writes its summary). ``on_tick`` is called every 0.2 s while it runs.
     """
     cmd = [node_executable("goal_dispatcher"), "__name:=goal_dispatcher", f"_mission:={mission_yaml}",
            f"_summary_file:={summary_path}", f"_mission_timeout_s:={opts.timeout:g}",
            f"_server_wait_s:={opts.startup_timeout:g}", "_one_shot:=true"]
-    with open(log_path, "ab") as log:
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
-        # The dispatcher enforces --timeout itself (sim time); this wall-clock limit is the backstop.
-        limit = time.monotonic() + opts.timeout + opts.startup_timeout + 30.0
-        while proc.poll() is None and time.monotonic() < limit:
-            if alive():
-                LOG.error("the stack died during the mission")
-                break
-            on_tick()
-            time.sleep(0.2)
-        if proc.poll() is None:
-            LOG.error("stopping goal_dispatcher (SIGINT: it cancels its goals and writes its summary)")
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(15.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-                return None
-    return proc.returncode
+    child = Child("goal_dispatcher", cmd, log_path, env)
+    children.append(child)
+    # The dispatcher enforces the mission limit itself (sim time); this wall-clock limit is the backstop.
+    limit = time.monotonic() + opts.timeout + opts.startup_timeout + 30.0
+    while child.proc.poll() is None and time.monotonic() < limit:
+        if alive():
+            LOG.error("the stack died during the mission")
+            break
+        on_tick()
+        time.sleep(0.2)
+    if child.proc.poll() is None:
+        LOG.error("stopping goal_dispatcher (SIGINT: it cancels its goals and writes its summary)")
+    hung = not _stops_within(child, 15.0)
+    child.stop(15.0)
+    return None if hung else child.proc.returncode
+
+
+def _stops_within(child: Child, seconds: float) -> bool:
+    """SIGINT ``child`` if it still runs; True if it then ends by itself within ``seconds``."""
+    if child.proc.poll() is not None:
+        return True
+    child.proc.send_signal(signal.SIGINT)
+    try:
+        child.proc.wait(seconds)
+    except subprocess.TimeoutExpired:
+        return False
+    return True
 
 
 class GraphSnapshot:
@@ -485,6 +495,7 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
     t0 = time.monotonic()
     xvfb: Optional[Child] = None
     launch: Optional[Launch] = None
+    children: List[Child] = []  # the dispatcher, once started
     problems: List[str] = []
     recorder: Optional[Recorder] = None
     dispatcher_code: Optional[int] = None
@@ -548,8 +559,8 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
         if os.path.exists(summary_path):
             os.unlink(summary_path)  # an old run's summary must not pass for this one's
         graph = GraphSnapshot(master, recorder, os.path.join(opts.out, demo.GRAPH_DOT))
-        dispatcher_code = run_dispatcher(opts, mission_yaml, summary_path,
-                                         os.path.join(logs, "goal_dispatcher.log"), env, launch.dead, graph.tick)
+        dispatcher_code = run_dispatcher(opts, mission_yaml, summary_path, os.path.join(logs, "goal_dispatcher.log"),
+                                         env, launch.dead, children, graph.tick)
         timings["mission"] = time.monotonic() - t0
         if dispatcher_code is None:
             problems.append("the goal dispatcher did not stop and was killed")
@@ -569,7 +580,9 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
     except KeyboardInterrupt:
         interrupted = True
         problems.append("interrupted (Ctrl-C or SIGTERM)")
-        mission_summary = None
+        for child in children:  # the dispatcher first: it cancels its goals and writes its summary
+            child.stop(15.0)
+        mission_summary = _load_json(os.path.join(opts.out, demo.DISPATCHER_SUMMARY)) if children else None
     finally:
         recordings = recorder.recordings() if recorder is not None else {}
         if recorder is not None:
@@ -591,6 +604,8 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
                              dispatcher_code, problems, timings, nav)
     if code == demo.EXIT_ERROR:  # the stack never reached the mission
         summary["exit_code"] = demo.EXIT_ERROR
+    if interrupted:
+        summary["exit_code"] = EXIT_INTERRUPTED
     summary["ros_master_uri"] = env["ROS_MASTER_URI"]  # the demo's own master (stopped by now)
     summary["logs"] = logs
     traces = demo.build_traces(plans, recordings, mission_summary)
@@ -606,8 +621,6 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
         LOG.error("%s", demo.headline(summary))
         for line in summary["failures"]:
             LOG.error("   FAILED: %s", line)
-    if interrupted:
-        return 130
     return int(summary["exit_code"])
 
 

@@ -220,6 +220,10 @@ def test_orchestrator_problems_and_missing_summary_fail():
                                                   dropped_agents=["turtle_1"],
                                                   agents={"turtle_1": {"reason": "move_base silent"}}))
     assert demo.failures(dropped) == ["turtle_1 was dropped from the mission: move_base silent"]
+    unsent = _mission_summary({"turtle_0_g0": "CANCELLED"})
+    unsent["goals"][0].update(agent=None, attempts=0, text="mission stopped")
+    assert demo.failures(dict(base, mission=unsent)) == [
+        "goal turtle_0_g0 (1.0, 2.0) CANCELLED before any robot tried it: mission stopped"]
     vague = dict(base, mission=_mission_summary({"turtle_0_g0": "SUCCEEDED"}, succeeded=False))
     assert demo.failures(vague) == ["the dispatcher reports the mission as failed"]
 
