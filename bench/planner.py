@@ -4,8 +4,16 @@ A perfect maze (random depth-first carving) is drawn at 0.05 m/cell with 0.4 m c
 into an inflated global costmap with the shipped TurtleBot3 parameters (inflation 1.0 m, scaling
 3.0, Burger footprint), and planned corner to corner: the worst case, the search settles most of
 the free space. Times are the full ``NavfnPlanner.make_plan`` (navfn cost translation, search,
-smoothing), median of ``--runs``, for the default exact search and the opt-in coarse-to-fine
-search. Last line: ``planner: ms_384=... ms_2000=...`` (default, exact search).
+smoothing), median of ``--runs``:
+
+* cold (default, exact): a new planner per plan, as after every costmap change — the search
+  object is built and the propagation runs from scratch;
+* warm (exact): the same planner again on the unchanged costmap and goal (``make_plan`` service
+  retries, replanning between costmap changes): the kept search answers with a traceback;
+* coarse-to-fine (opt-in, approximate), cold.
+
+Last line: ``planner: ms_384=... ms_2000=...`` (cold, exact search: the honest comparison with
+navfn, which recomputes its potential on every call).
 Target (issue 7): <= 10 ms at 384x384; the real navfn answered make_plan on a 384x384 maze
 in a median 20 ms on these machines.
 """
@@ -86,20 +94,22 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=21, help="timed runs per case (median)")
     ap.add_argument("--runs-2000", type=int, default=5, help="timed runs for the 2000x2000 map")
     args = ap.parse_args()
-    exact, fast = NavfnPlanner(), NavfnPlanner(coarse_factor=4)
     results = {}
     for size, runs in ((384, args.runs), (2000, args.runs_2000)):
         cm, start, goal = costmap_for(size)
-        plan = fast.make_plan(cm, start, goal)
-        ref = exact.make_plan(cm, start, goal)
+        warm = NavfnPlanner()
+        plan = NavfnPlanner(coarse_factor=4).make_plan(cm, start, goal)
+        ref = warm.make_plan(cm, start, goal)
         assert plan.ok and ref.ok, (plan.reason, ref.reason)
         length = float(np.hypot(*np.diff(plan.poses[:, :2], axis=0).T).sum())
         ref_length = float(np.hypot(*np.diff(ref.poses[:, :2], axis=0).T).sum())
-        ms_exact = median_ms(lambda cm=cm, s=start, g=goal: exact.make_plan(cm, s, g), runs)
-        ms_fast = median_ms(lambda cm=cm, s=start, g=goal: fast.make_plan(cm, s, g), runs)
-        results[size] = ms_exact
-        print(f"{size}x{size}: exact (default) {ms_exact:.1f} ms, path {ref_length:.2f} m, {len(ref.poses)} poses; "
-              f"coarse-to-fine (opt-in) {ms_fast:.1f} ms, path {length:.2f} m")
+        ms_cold = median_ms(lambda cm=cm, s=start, g=goal: NavfnPlanner().make_plan(cm, s, g), runs)
+        ms_warm = median_ms(lambda cm=cm, s=start, g=goal, p=warm: p.make_plan(cm, s, g), runs)
+        ms_fast = median_ms(lambda cm=cm, s=start, g=goal: NavfnPlanner(coarse_factor=4).make_plan(cm, s, g), runs)
+        results[size] = ms_cold
+        print(f"{size}x{size}: exact (default) cold {ms_cold:.1f} ms, warm {ms_warm:.1f} ms, path "
+              f"{ref_length:.2f} m, {len(ref.poses)} poses; coarse-to-fine (opt-in) {ms_fast:.1f} ms, "
+              f"path {length:.2f} m")
     print(f"planner: ms_384={results[384]:.1f} ms_2000={results[2000]:.1f}")
 
 

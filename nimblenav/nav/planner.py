@@ -19,6 +19,7 @@ large open maps; the benchmark prints both.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import List, Optional, Tuple
 
@@ -65,6 +66,68 @@ def _mcp(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int]) -
         return None
     # traceback runs from the seed (the goal) to the start: flip it to start -> goal
     return np.asarray(mcp.traceback(start), dtype=np.int64)[::-1].copy()
+
+
+class GoalSearch:
+    """Dijkstra from a goal on one navfn cost grid, kept so later plans on the same grid reuse it.
+
+    ``MCP_Geometric``'s set-up (its offset and edge tables for the whole array) costs about as
+    much as a worst-case search, and move_base plans many times on an unchanged costmap (the
+    ``make_plan`` tolerance rings, replanning at ``planner_frequency``), so the object is built
+    once per grid. navfn's ``clearRobotCell`` (the robot's own cell costs as free) is applied
+    without touching the grid, so the grid — and the search — do not depend on the start: the
+    propagation from the goal stops once every passable neighbour ``n`` of the start is settled,
+    and the plan is ``start -> n*`` with ``n*`` minimising ``edge(start, n) + D(n)``. That equals
+    the least-cost path on the grid with the start cell set to free (an optimal path leaves the
+    start once; a ``D(n)`` through the start is never the minimum, since cutting its loop is
+    cheaper). A later start whose neighbours all lie inside the settled region is answered from
+    the same propagation (traceback only).
+    """
+
+    def __init__(self, cost_grid: np.ndarray) -> None:
+        self.cost_grid = cost_grid
+        self._mcp = MCP_Geometric(cost_grid, fully_connected=True)
+        self._goal: Optional[Tuple[int, int]] = None
+        self._cum: Optional[np.ndarray] = None
+        self._settled_below = -math.inf  # cells with cumulative cost < this are final
+        self._settled_cells: set = set()  # the ends of the last propagation (final, at the bound)
+
+    def _neighbours(self, start: Tuple[int, int]) -> List[Tuple[Tuple[int, int], float]]:
+        h, w = self.cost_grid.shape
+        out = []
+        for dr, dc in _OFFSETS:
+            r, c = start[0] + dr, start[1] + dc
+            if 0 <= r < h and 0 <= c < w and math.isfinite(self.cost_grid[r, c]):
+                out.append(((r, c), math.hypot(dr, dc)))
+        return out
+
+    def plan(self, start: Tuple[int, int], goal: Tuple[int, int],
+             start_cost: float = COST_NEUTRAL + COST_FACTOR * FREE_SPACE) -> Optional[np.ndarray]:
+        """Least-cost (N, 2) [row, col] path start -> goal, the start cell costing ``start_cost``; or None."""
+        if not np.isfinite(self.cost_grid[goal]):
+            return None
+        if start == goal:
+            return np.asarray([start], dtype=np.int64)
+        nbrs = self._neighbours(start)
+        if not nbrs:
+            return None
+        cells = [n for n, _ in nbrs]
+        reusable = (self._goal == goal and self._cum is not None
+                    and all(self._cum[n] < self._settled_below or n in self._settled_cells for n in cells))
+        if not reusable:
+            cum, _ = self._mcp.find_costs([goal], cells, find_all_ends=True)
+            self._goal, self._cum = goal, cum
+            reached = [cum[n] for n in cells if np.isfinite(cum[n])]
+            self._settled_below = max(reached) if len(reached) == len(cells) else math.inf
+            self._settled_cells = set(cells)
+        cum = self._cum
+        totals = [cum[n] + 0.5 * (start_cost + self.cost_grid[n]) * step for n, step in nbrs]
+        k = int(np.argmin(totals))
+        if not np.isfinite(totals[k]):
+            return None
+        # traceback runs from the seed (the goal) to the neighbour: flip it to start -> goal
+        tail = np.asarray(self._mcp.traceback(nbrs[k][0]), dtype=np.int64)[::-1]
+        return np.vstack((np.asarray([start], dtype=np.int64), tail))
 
 
 def _coarse_corridor(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int],
@@ -157,42 +220,80 @@ def _masked_dijkstra(cost_grid: np.ndarray, mask: np.ndarray, start: Tuple[int, 
     return np.column_stack((rows[k], cols[k]))
 
 
-def _line_costs(cost_grid: np.ndarray, a: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """Straight-line cost from cell ``a`` to each of ``ends`` (K, 2): mean sampled cost x length."""
-    d = ends - a
-    length = np.hypot(d[:, 0], d[:, 1])
-    n = int(math.ceil(2 * np.abs(d).max())) + 1 if len(d) else 1
-    t = np.linspace(0.0, 1.0, n)
-    pts = np.rint(a[None, None, :] + t[None, :, None] * d[:, None, :]).astype(np.int64)
-    c = cost_grid[pts[..., 0], pts[..., 1]]
-    # samples are uniform along each line, so their mean is the line's mean cost
-    return np.where(np.isfinite(c).all(axis=1), c.mean(axis=1) * length, np.inf)
+def segment_costs(cost_grid: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Straight-line cost of each segment ``a[k] -> b[k]`` ((K, 2) cells): mean sampled cost x length.
 
-
-def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray, window: int = 24) -> np.ndarray:
-    """Pull the 8-connected path taut: replace stretches by straight lines that cost no more.
-
-    From each kept vertex, every one of the next ``window`` path cells is tried at once (one
-    vectorised line-cost evaluation); the farthest whose straight line costs no more than the
-    path between them becomes the next vertex.
+    Every segment is sampled at least twice per cell along its longer axis, all segments in one
+    batch (ragged sample counts, one gather, ``np.add.reduceat`` per segment); ``inf`` when a
+    sample is impassable.
     """
-    cells = np.asarray(cells, dtype=np.int64)
+    a = np.asarray(a, dtype=np.int64).reshape(-1, 2)
+    d = np.asarray(b, dtype=np.int64).reshape(-1, 2) - a
+    if len(d) == 0:
+        return np.zeros(0)
+    m = 2 * np.abs(d).max(axis=1) + 1  # samples per segment (>= 1)
+    starts = np.concatenate(([0], np.cumsum(m)[:-1]))
+    seg = np.repeat(np.arange(len(d)), m)
+    u = np.arange(int(m.sum())) - starts[seg]
+    t = u / np.maximum(m - 1, 1)[seg]
+    pts = np.rint(a[seg] + t[:, None] * d[seg]).astype(np.int64)
+    c = cost_grid[pts[:, 0], pts[:, 1]]
+    # samples are uniform along each line, so their mean is the line's mean cost
+    return np.add.reduceat(c, starts) / m * np.hypot(d[:, 0], d[:, 1])
+
+
+def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray, epsilon: float = 5.0, reach: int = 4,
+                 max_rounds: int = 3) -> np.ndarray:
+    """Pull the 8-connected path taut with straight segments that never cost more than the path.
+
+    OpenCV's Douglas-Peucker (``approxPolyDP``, ``epsilon`` cells) proposes the vertices; each
+    segment whose straight line costs more than the path it replaces (e.g. a corner cut into the
+    inflation) is split at its middle path cell, all segments checked in one batch per round,
+    until every segment passes (a one-cell step is the path itself, so this ends). Up to
+    ``max_rounds`` rounds then skip vertices: from each kept vertex to the farthest of the next
+    ``reach`` whose straight line costs no more than the path between them.
+    """
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     n = len(cells)
     if n <= 2:
         return cells.astype(float)
     c = cost_grid[cells[:, 0], cells[:, 1]]
     step = np.hypot(*np.diff(cells, axis=0).T)
     cum = np.concatenate(([0.0], np.cumsum(0.5 * (c[:-1] + c[1:]) * step)))
-    out = [cells[0]]
-    i = 0
-    while i < n - 1:
-        j = np.arange(i + 1, min(n, i + 1 + window))
-        ok = _line_costs(cost_grid, cells[i], cells[j]) <= (cum[j] - cum[i]) * (1 + 1e-9)
-        # the next path cell is always acceptable (a one-step line is that step)
-        nxt = int(j[np.nonzero(ok)[0][-1]]) if ok.any() else i + 1
-        out.append(cells[nxt])
-        i = nxt
-    return np.asarray(out, dtype=float)
+    approx = cv2.approxPolyDP(cells[:, ::-1].astype(np.int32).reshape(-1, 1, 2), epsilon, False).reshape(-1, 2)
+    # back from the kept points to their path indices (a least-cost path visits each cell once)
+    w = int(cells[:, 1].max()) + 1
+    lin = cells[:, 0] * w + cells[:, 1]
+    order = np.argsort(lin, kind="stable")
+    keep_lin = approx[:, 1].astype(np.int64) * w + approx[:, 0]
+    idx = np.unique(np.concatenate(([0, n - 1], order[np.searchsorted(lin[order], keep_lin)])))
+    while True:
+        i, j = idx[:-1], idx[1:]
+        bad = ((j - i) > 1) & ~(segment_costs(cost_grid, cells[i], cells[j]) <= (cum[j] - cum[i]) * (1 + 1e-9))
+        if not bad.any():
+            break
+        idx = np.union1d(idx, (i[bad] + j[bad]) // 2)
+    # then pull taut: from each kept vertex jump to the farthest of the next ``reach`` vertices
+    # whose straight line costs no more than the path between them (all chords in one batch)
+    for _ in range(max_rounds):
+        nv = len(idx)
+        if nv <= 2:
+            break
+        ii, mm = np.meshgrid(np.arange(nv), np.arange(2, reach + 1), indexing="ij")
+        sel = ii + mm < nv
+        ii, jj = ii[sel], ii[sel] + mm[sel]
+        i, j = idx[ii], idx[jj]
+        ok = np.zeros((nv, reach + 1), dtype=bool)
+        ok[ii, jj - ii] = segment_costs(cost_grid, cells[i], cells[j]) <= (cum[j] - cum[i]) * (1 + 1e-9)
+        far = np.where(ok.any(axis=1), reach - np.argmax(ok[:, ::-1], axis=1), 1).tolist()
+        kept, v = [0], 0
+        while v < nv - 1:
+            v = min(v + far[v], nv - 1)
+            kept.append(v)
+        if len(kept) == nv:
+            break
+        idx = idx[kept]
+    return cells[idx].astype(float)
 
 
 def resample(points: np.ndarray, spacing: float) -> np.ndarray:
@@ -228,6 +329,25 @@ class NavfnPlanner:
         self.params = params or NavfnParams()
         self.coarse_factor = coarse_factor
         self.smooth = smooth
+        self._lock = threading.Lock()  # the action thread and the plan services share the cache
+        self._cached_costs: Optional[np.ndarray] = None
+        self._cached_allow_unknown = self.params.allow_unknown
+        self._search: Optional[GoalSearch] = None
+
+    def _search_for(self, grid: np.ndarray) -> GoalSearch:
+        """The search for this costmap, rebuilt only when its values (or allow_unknown) changed.
+
+        Comparing the values (about 0.1 ms at 384x384) rather than trusting a version number keeps
+        callers free to pass any array, such as the node's copy with the robot's window cleared.
+        """
+        grid = np.asarray(grid, dtype=np.uint8)
+        if (self._search is None or self._cached_costs is None or self._cached_costs.shape != grid.shape
+                or self._cached_allow_unknown != self.params.allow_unknown
+                or not np.array_equal(self._cached_costs, grid)):
+            self._search = GoalSearch(navfn_cost_grid(grid, self.params.allow_unknown))
+            self._cached_costs = grid.copy()
+            self._cached_allow_unknown = self.params.allow_unknown
+        return self._search
 
     def make_plan(self, costmap: Costmap, start: Tuple[float, float, float], goal: Tuple[float, float, float],
                   costs: Optional[np.ndarray] = None) -> PlanResult:
@@ -251,14 +371,29 @@ class NavfnPlanner:
         if goal_cost >= INSCRIBED_INFLATED_OBSTACLE:
             return PlanResult(reason=f"The goal ({goal[0]:.2f}, {goal[1]:.2f}) is in an occupied cell "
                                      f"(cost {goal_cost}).")
-        cost_grid = navfn_cost_grid(grid, self.params.allow_unknown)
-        # clearRobotCell: the robot's own cell is free whatever the sensors say.
-        cost_grid[s[1], s[0]] = COST_NEUTRAL + COST_FACTOR * FREE_SPACE
-        cells = plan_cells(cost_grid, (s[1], s[0]), (g[1], g[0]), self.coarse_factor)
+        with self._lock:
+            if self.coarse_factor > 1:
+                cost_grid = navfn_cost_grid(grid, self.params.allow_unknown)
+                # clearRobotCell: the robot's own cell is free whatever the sensors say.
+                cost_grid[s[1], s[0]] = COST_NEUTRAL + COST_FACTOR * FREE_SPACE
+                cells = plan_cells(cost_grid, (s[1], s[0]), (g[1], g[0]), self.coarse_factor)
+            else:
+                search = self._search_for(grid)
+                # clearRobotCell (the robot's own cell is free) is the search's start cost; the
+                # smoothing sees it too, on a cost grid restored afterwards for the next plan
+                cells = search.plan((s[1], s[0]), (g[1], g[0]))
+                cost_grid = search.cost_grid
+                saved = cost_grid[s[1], s[0]]
+                cost_grid[s[1], s[0]] = COST_NEUTRAL + COST_FACTOR * FREE_SPACE
+            try:
+                if cells is not None:
+                    pts = smooth_cells(cost_grid, cells) if self.smooth else cells.astype(float)
+            finally:
+                if self.coarse_factor <= 1:
+                    cost_grid[s[1], s[0]] = saved
         if cells is None:
             return PlanResult(reason=f"No path found from ({start[0]:.2f}, {start[1]:.2f}) to "
                                      f"({goal[0]:.2f}, {goal[1]:.2f}).")
-        pts = smooth_cells(cost_grid, cells) if self.smooth else cells.astype(float)
         pts = resample(pts, 1.0)  # one point per cell, like navfn's path
         res = costmap.resolution
         xy = np.column_stack((costmap.origin[0] + (pts[:, 1] + 0.5) * res, costmap.origin[1] + (pts[:, 0] + 0.5) * res))

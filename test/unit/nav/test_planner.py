@@ -10,11 +10,15 @@ import pytest
 from nimblenav.nav.costmap import Costmap
 from nimblenav.nav.params import CostmapParams, NavfnParams
 from nimblenav.nav.planner import (
+    COST_NEUTRAL,
+    GoalSearch,
     NavfnPlanner,
     make_plan_with_tolerance,
     navfn_cost_grid,
     path_cost,
     plan_cells,
+    segment_costs,
+    smooth_cells,
     tolerance_candidates,
 )
 
@@ -131,3 +135,85 @@ def test_tolerance_search_order_and_unreachable_goal_appended() -> None:
     assert res.ok
     assert res.poses[-1].tolist() == [1.5, 0.5, 0.0]  # the original (unreachable) goal comes last
     assert cm.cost_at(*res.poses[-2, :2]) < 253
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_goal_search_is_optimal_with_the_robot_cell_free_and_reused(seed: int) -> None:
+    """GoalSearch (robot cell free without editing the grid; one MCP reused) against brute force."""
+    rng = np.random.default_rng(100 + seed)
+    grid = navfn_cost_grid(random_costs(rng, 13, 16), allow_unknown=bool(seed % 2))
+    search = GoalSearch(grid.copy())
+    free = np.argwhere(np.isfinite(grid))
+    for _ in range(4):  # several starts and goals on the same object, starts anywhere (even lethal)
+        goal = tuple(free[rng.integers(len(free))])
+        start = (int(rng.integers(grid.shape[0])), int(rng.integers(grid.shape[1])))
+        cleared = grid.copy()
+        cleared[start] = COST_NEUTRAL
+        ref = brute_force(cleared, start, goal)
+        cells = search.plan(start, goal)
+        if not math.isfinite(ref):
+            assert cells is None
+            continue
+        assert cells is not None
+        assert tuple(cells[0]) == start and tuple(cells[-1]) == goal
+        assert np.all(np.abs(np.diff(cells, axis=0)) <= 1)  # 8-connected
+        assert np.all(np.isfinite(cleared[cells[:, 0], cells[:, 1]]))
+        assert path_cost(cleared, cells) == pytest.approx(ref, rel=1e-9)
+        again = search.plan(start, goal)  # answered from the kept propagation
+        assert path_cost(cleared, again) == pytest.approx(ref, rel=1e-9)
+    assert np.array_equal(search.cost_grid, grid)  # the grid itself is never edited
+
+
+def test_planner_cache_follows_costmap_changes() -> None:
+    cm = corridor_costmap()
+    planner = NavfnPlanner()
+    first = planner.make_plan(cm, (0.5, 0.5, 0.0), (2.5, 0.5, 0.0))
+    assert first.ok and first.poses[:, 1].max() > 1.5
+    costs = cm.costs.copy()
+    costs[:, 30:32] = 254  # close the gap: the cached search must not be used
+    closed = planner.make_plan(cm, (0.5, 0.5, 0.0), (2.5, 0.5, 0.0), costs)
+    assert not closed.ok and "No path" in closed.reason
+    again = planner.make_plan(cm, (0.5, 0.5, 0.0), (2.5, 0.5, 0.0))
+    assert np.allclose(again.poses, first.poses)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_smoothing_never_raises_cost_nor_crosses_obstacles(seed: int) -> None:
+    rng = np.random.default_rng(200 + seed)
+    costs = np.zeros((60, 60), np.uint8)
+    for _ in range(25):  # blobs of inflation-like costs and walls
+        r, c = rng.integers(0, 60, 2)
+        costs[max(0, r - 4):r + 4, max(0, c - 4):c + 4] = rng.choice([120, 200, 254])
+    grid = navfn_cost_grid(costs)
+    free = np.argwhere(np.isfinite(grid))
+    start, goal = (tuple(free[i]) for i in rng.choice(len(free), 2, replace=False))
+    cells = plan_cells(grid, start, goal)
+    if cells is None:
+        return
+    pts = smooth_cells(grid, cells)
+    assert pts[0].tolist() == list(start) and pts[-1].tolist() == list(goal)
+    vertices = pts.astype(np.int64)
+    # every kept segment costs no more than the path it replaces, and none crosses a lethal cell
+    seg = segment_costs(grid, vertices[:-1], vertices[1:])
+    assert np.all(np.isfinite(seg))
+    where = [int(np.nonzero((cells == v).all(axis=1))[0][0]) for v in vertices]
+    assert where == sorted(where)  # vertices are path cells, in path order
+    for k, (i, j) in enumerate(zip(where[:-1], where[1:])):
+        if j - i > 1:  # a one-cell step is the path itself
+            assert seg[k] <= path_cost(grid, cells[i:j + 1]) * (1 + 1e-9)
+    assert len(pts) <= len(cells)
+
+
+def test_segment_costs_match_a_per_line_reference() -> None:
+    grid = np.arange(1, 101, dtype=float).reshape(10, 10)
+    grid[5, 5] = math.inf
+    a = np.array([[0, 0], [0, 0], [9, 0], [2, 3]])
+    b = np.array([[0, 9], [9, 9], [0, 9], [2, 4]])
+    got = segment_costs(grid, a, b)
+    for k in range(len(a)):
+        d = b[k] - a[k]
+        m = 2 * int(np.abs(d).max()) + 1
+        pts = np.rint(a[k] + (np.arange(m) / (m - 1))[:, None] * d).astype(int)  # 2 samples per cell
+        ref = grid[pts[:, 0], pts[:, 1]].mean() * math.hypot(*d)
+        assert got[k] == pytest.approx(ref) if math.isfinite(ref) else got[k] == math.inf
+    assert got[1] == math.inf  # the diagonal passes the impassable cell
