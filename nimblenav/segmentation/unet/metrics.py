@@ -10,8 +10,8 @@
   predicted pixel lies within rho px; the threshold is swept and the point where precision and
   recall meet is reported. As in Saito's reimplementation (``mitmul/ssai-cnn``) the
   neighbourhood is a (2 rho + 1)^2 square (Chebyshev distance) by default, the threshold sweep
-  has 1024 levels and the breakeven is taken at ``argmin |P - R|``; counts are pooled over all
-  images given.
+  has 1024 levels and the breakeven is taken at ``argmin |P - R|`` (skipping the degenerate
+  P = R = 0 levels); counts are pooled over all images given.
 
 Conventions for empty cases: IoU / Dice of two empty masks is 1 (nothing to find, nothing
 wrongly found); precision with no positive prediction is 1; recall with no positive truth is 1.
@@ -212,7 +212,13 @@ class RelaxedBreakeven:
         th, p, r = self.curve()
         if not len(th):  # every probability below 1 / levels: nothing is ever predicted
             return Breakeven(0.0, 1.0 / self.levels, 1.0, 0.0 if self.truth else 1.0)
-        i = int(np.argmin(np.abs(p - r)))
+        # P = R = 0 (only wrong pixels predicted) is a degenerate "meeting point" that
+        # argmin |P - R| would pick at high thresholds of a poor model: skip it when any other
+        # level exists; among equal gaps prefer the higher value
+        hit = (p > 0) | (r > 0)
+        if hit.any():
+            th, p, r = th[hit], p[hit], r[hit]
+        i = int(np.lexsort((-(p + r), np.abs(p - r)))[0])
         return Breakeven(float((p[i] + r[i]) / 2), float(th[i]), float(p[i]), float(r[i]))
 
 

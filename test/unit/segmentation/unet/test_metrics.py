@@ -136,3 +136,16 @@ def test_breakeven_pools_images_and_rejects_bad_input():
         RelaxedBreakeven().result()
     with pytest.raises(ValueError, match="NaN"):
         acc.update(np.full((6, 6), np.nan, np.float32), t)
+
+
+def test_breakeven_skips_degenerate_zero_point():
+    # the most confident pixels are wrong (P = R = 0 at high thresholds); the real crossing is lower
+    t = np.zeros((20, 20), bool)
+    t[:, 3] = True
+    prob = np.zeros((20, 20), np.float32)
+    prob[:, 15] = 0.9  # far from the truth
+    prob[:, 3] = 0.5
+    be = relaxed_breakeven(prob, t, rho=3)
+    # thresholds <= 0.5: P = 20 / 40, R = 1 -> |d| 0.5 is the only non-degenerate choice
+    assert be.precision == pytest.approx(0.5) and be.recall == pytest.approx(1.0)
+    assert be.value == pytest.approx(0.75)
