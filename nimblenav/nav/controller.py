@@ -22,12 +22,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 from skimage.graph import MCP
 
-from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION, Costmap
+from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, Costmap
 from nimblenav.nav.geometry import Pose2D, shortest_angular_distance
 from nimblenav.nav.params import TrajectoryPlannerParams
 
@@ -113,18 +113,28 @@ class TrajectoryPlanner:
 
     # ------------------------------------------------------------------ distance fields
     @staticmethod
-    def _distance_field(costmap: Costmap, seeds: np.ndarray) -> np.ndarray:
-        """4-connected distances (cells) from seed cells through non-obstacle cells; unreachable = inf."""
+    def _distance_fields(costmap: Costmap, *seed_sets: np.ndarray) -> List[np.ndarray]:
+        """4-connected distances (cells) from each set of seed cells through non-obstacle cells.
+
+        Unreachable = inf. One MCP serves every set (its set-up costs as much as a search on the
+        local window, and the path and goal fields share the grid).
+        """
         c = costmap.costs
-        blocked = (c == LETHAL_OBSTACLE) | (c == INSCRIBED_INFLATED_OBSTACLE) | (c == NO_INFORMATION)
-        grid = np.where(blocked, np.inf, 1.0)
-        seeds = [tuple(s) for s in seeds if not blocked[s[0], s[1]]]
-        if not seeds:
-            return np.full(c.shape, np.inf)
-        mcp = MCP(grid, fully_connected=False)
-        cum, _ = mcp.find_costs(seeds)
-        # MCP counts the seed cell's own cost of 1; MapGrid starts seeds at 0
-        return cum - 1.0
+        # INSCRIBED (253), LETHAL (254) and NO_INFORMATION (255) block
+        blocked = c >= INSCRIBED_INFLATED_OBSTACLE
+        mcp: Optional[MCP] = None
+        out = []
+        for seeds in seed_sets:
+            seeds = [tuple(s) for s in seeds if not blocked[s[0], s[1]]]
+            if not seeds:
+                out.append(np.full(c.shape, np.inf))
+                continue
+            if mcp is None:
+                mcp = MCP(np.where(blocked, np.inf, 1.0), fully_connected=False)
+            cum, _ = mcp.find_costs(seeds)
+            # MCP counts the seed cell's own cost of 1; MapGrid starts seeds at 0
+            out.append(cum - 1.0)
+        return out
 
     # ------------------------------------------------------------------ main entry
     def compute(self, costmap: Costmap, robot: Pose2D, velocity: Tuple[float, float],
@@ -244,9 +254,8 @@ class TrajectoryPlanner:
         if not inside.any():
             return ControlResult(ok=False, reason="The plan does not cross the local costmap.", local_plan=plan)
         cells = np.unique(np.column_stack((my[inside], mx[inside])), axis=0)
-        path_f = self._distance_field(costmap, cells)
         last = np.nonzero(inside)[0][-1]
-        goal_f = self._distance_field(costmap, np.array([[my[last], mx[last]]]))
+        path_f, goal_f = self._distance_fields(costmap, cells, np.array([[my[last], mx[last]]]))
 
         if self.escaping and self.escape_origin is not None:
             moved = math.hypot(robot[0] - self.escape_origin[0], robot[1] - self.escape_origin[1])

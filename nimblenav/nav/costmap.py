@@ -121,6 +121,17 @@ def scan_to_points(ranges: Sequence[float], angle_min: float, angle_increment: f
     return transform_points(sensor_pose, local), r
 
 
+def _padded_index(fx: np.ndarray, fy: np.ndarray, w2: int, h2: int) -> np.ndarray:
+    """Flat index into a grid padded by one cell on each side, for fractional cell coordinates.
+
+    Coordinates off the map land in the border (NO_INFORMATION); clipping the padded index is
+    exact, since every cell left or right of (above or below) the map reads the same border value.
+    """
+    mx = np.clip(np.floor(fx) + 1, 0, w2 - 1).astype(np.intp)
+    my = np.clip(np.floor(fy) + 1, 0, h2 - 1).astype(np.intp)
+    return my * w2 + mx
+
+
 class Costmap:
     """A layered costmap: ``static`` + ``obstacles`` -> ``costs`` (inflated master grid).
 
@@ -424,27 +435,27 @@ class Costmap:
         outline = self._outline(spacing)
         c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
         inv = 1.0 / self.resolution
-        # cell coordinates straight away (no intermediate (N, 2) arrays: this is the hot loop)
+        # This is the controller's hot loop (about 20k poses x 30 outline points per cycle): cell
+        # indices straight away, clipped into a grid padded with one NO_INFORMATION cell (a cell off
+        # the map reads as unknown), one flat gather, uint8 throughout.
+        w2, h2 = self.width + 2, self.height + 2
         fx = (poses[:, 0:1] - self.origin[0] + c * outline[None, :, 0] - s * outline[None, :, 1]) * inv
         fy = (poses[:, 1:2] - self.origin[1] + s * outline[None, :, 0] + c * outline[None, :, 1]) * inv
-        mx = np.floor(fx).astype(np.int64)
-        my = np.floor(fy).astype(np.int64)
-        inside = (mx >= 0) & (mx < self.width) & (my >= 0) & (my < self.height)
-        # unknown outside the grid, via a padded lookup instead of boolean scatter
-        padded = self._padded_costs()
-        cost = padded[np.where(inside, my + 1, 0), np.where(inside, mx + 1, 0)].astype(np.int32)
+        flat = self._padded_costs().ravel()
+        cost = flat.take(_padded_index(fx, fy, w2, h2))
         worst = cost.max(axis=1)
-        cmx = np.floor((poses[:, 0] - self.origin[0]) * inv).astype(np.int64)
-        cmy = np.floor((poses[:, 1] - self.origin[1]) * inv).astype(np.int64)
-        cin = (cmx >= 0) & (cmx < self.width) & (cmy >= 0) & (cmy < self.height)
-        centre = padded[np.where(cin, cmy + 1, 0), np.where(cin, cmx + 1, 0)].astype(np.int32)
+        cx = (poses[:, 0] - self.origin[0]) * inv
+        cy = (poses[:, 1] - self.origin[1]) * inv
+        cin = (cx >= 0) & (cx < self.width) & (cy >= 0) & (cy < self.height)
+        centre = flat.take(_padded_index(cx, cy, w2, h2))
         if len(self.footprint) >= 3:
-            bad = (cost == LETHAL_OBSTACLE).any(axis=1) | (cost == NO_INFORMATION).any(axis=1) | ~cin
+            # LETHAL (254) or NO_INFORMATION (255) anywhere on the outline, or the centre off the map
+            bad = (worst >= LETHAL_OBSTACLE) | ~cin
             # a legal footprint scores the worst outline cell (footprintCost) or its centre cell
-            result = np.where(bad, -1, np.maximum(worst, centre))
+            result = np.where(bad, -1, np.maximum(worst, centre).astype(np.int32))
         else:
             bad = centre >= INSCRIBED_INFLATED_OBSTACLE
-            result = np.where(bad, -1, centre)
+            result = np.where(bad, -1, centre.astype(np.int32))
         return result.astype(np.int32)
 
     def _padded_costs(self) -> np.ndarray:

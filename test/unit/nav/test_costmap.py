@@ -135,3 +135,36 @@ def test_footprint_cost_flags_a_lethal_outline() -> None:
     costs = cm.footprint_cells_cost(np.array([[0.0, 0.0, 0.0], [0.22, 0.0, 0.0], [0.0, 0.0, 0.7]]))
     assert costs[0] >= 0 and costs[1] == -1 and costs[2] >= 0
     assert cm.footprint_cells_cost(np.array([[5.0, 5.0, 0.0]]))[0] == -1  # off the map
+
+
+@pytest.mark.parametrize("circle", [False, True])
+def test_footprint_cost_matches_a_per_pose_reference(circle: bool) -> None:
+    """The vectorised footprintCost against a plain loop: outline cells, centre, off-map = unknown.
+
+    ``circle``: no footprint, so the robot_radius circle (a polygon, as costmap_2d makes it).
+    """
+    rng = np.random.default_rng(3)
+    fp = [] if circle else [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
+    cm = Costmap(CostmapParams(name="local_costmap", width=1.0, height=0.8, resolution=0.05, origin_x=-0.5,
+                               origin_y=-0.4, footprint=fp, robot_radius=0.1))
+    cm.costs[:] = rng.choice([0, 50, 128, 252, 253, 254, 255], size=cm.costs.shape,
+                             p=[0.5, 0.2, 0.1, 0.08, 0.05, 0.04, 0.03]).astype(np.uint8)
+    cm.update_full = None  # the costs are set by hand; nothing may recompute them
+    poses = np.column_stack((rng.uniform(-0.7, 0.7, 300), rng.uniform(-0.6, 0.6, 300), rng.uniform(-4, 4, 300)))
+    got = cm.footprint_cells_cost(poses)
+    outline = cm._outline(None)
+
+    def cell_cost(x: float, y: float) -> int:
+        mx, my = math.floor((x - cm.origin[0]) / cm.resolution), math.floor((y - cm.origin[1]) / cm.resolution)
+        return int(cm.costs[my, mx]) if 0 <= mx < cm.width and 0 <= my < cm.height else 255
+
+    for (x, y, th), g in zip(poses, got):
+        centre = cell_cost(x, y)
+        on_map = cm.world_to_map(x, y) is not None
+        if len(cm.footprint) < 3:  # a point footprint: the centre cell only
+            ref = -1 if centre >= 253 else centre
+        else:
+            c, s = math.cos(th), math.sin(th)
+            cells = [cell_cost(x + c * ox - s * oy, y + s * ox + c * oy) for ox, oy in outline]
+            ref = -1 if (max(cells) >= 254 or not on_map) else max(*cells, centre)
+        assert g == ref, (x, y, th)
