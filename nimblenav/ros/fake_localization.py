@@ -135,7 +135,12 @@ class FakeLocalizationNode:
             with self._lock:
                 if self._pending and self._pending[0] is msg:
                     self._pending.popleft()
-            self._update(msg, transform_to_matrix(odom_to_base))
+            try:
+                self._update(msg, transform_to_matrix(odom_to_base))
+            except rospy.ROSException:
+                if rospy.is_shutdown():
+                    return  # publishers close during shutdown: nothing left to tell anyone
+                raise
 
     def _update(self, msg: Odometry, odom_to_base: np.ndarray) -> None:
         try:
