@@ -4,7 +4,7 @@ A perfect maze (random depth-first carving) is drawn at 0.05 m/cell with 0.4 m c
 into an inflated global costmap with the shipped TurtleBot3 parameters (inflation 1.0 m, scaling
 3.0, Burger footprint), and planned corner to corner: the worst case, the search settles most of
 the free space. Times are the full ``NavfnPlanner.make_plan`` (navfn cost translation, search,
-smoothing), median of ``--runs``:
+smoothing), median wall (and CPU) time of ``--runs``:
 
 * cold (default, exact): a new planner per plan, as after every costmap change — the search
   object is built and the propagation runs from scratch;
@@ -79,14 +79,20 @@ def costmap_for(size: int) -> Tuple[Costmap, Tuple[float, float, float], Tuple[f
     return cm, start, goal
 
 
-def median_ms(fn: Callable[[], object], runs: int) -> float:
+def median_ms(fn: Callable[[], object], runs: int) -> Tuple[float, float]:
+    """Median wall and CPU (this process) milliseconds of ``fn`` over ``runs`` calls, after one warm-up.
+
+    The CPU figure is the steadier one on a shared, loaded machine.
+    """
     fn()
-    times: List[float] = []
+    wall: List[float] = []
+    cpu: List[float] = []
     for _ in range(runs):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        times.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(times)
+        wall.append((time.perf_counter() - t) * 1e3)
+        cpu.append((time.process_time() - c) * 1e3)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def main() -> None:
@@ -106,10 +112,10 @@ def main() -> None:
         ms_cold = median_ms(lambda cm=cm, s=start, g=goal: NavfnPlanner().make_plan(cm, s, g), runs)
         ms_warm = median_ms(lambda cm=cm, s=start, g=goal, p=warm: p.make_plan(cm, s, g), runs)
         ms_fast = median_ms(lambda cm=cm, s=start, g=goal: NavfnPlanner(coarse_factor=4).make_plan(cm, s, g), runs)
-        results[size] = ms_cold
-        print(f"{size}x{size}: exact (default) cold {ms_cold:.1f} ms, warm {ms_warm:.1f} ms, path "
-              f"{ref_length:.2f} m, {len(ref.poses)} poses; coarse-to-fine (opt-in) {ms_fast:.1f} ms, "
-              f"path {length:.2f} m")
+        results[size] = ms_cold[0]
+        print(f"{size}x{size}: exact (default) cold {ms_cold[0]:.1f} ms (cpu {ms_cold[1]:.1f}), warm "
+              f"{ms_warm[0]:.1f} ms (cpu {ms_warm[1]:.1f}), path {ref_length:.2f} m, {len(ref.poses)} poses; "
+              f"coarse-to-fine (opt-in) {ms_fast[0]:.1f} ms (cpu {ms_fast[1]:.1f}), path {length:.2f} m")
     print(f"planner: ms_384={results[384]:.1f} ms_2000={results[2000]:.1f}")
 
 

@@ -243,7 +243,7 @@ def segment_costs(cost_grid: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
 
 
 def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray, epsilon: float = 5.0, reach: int = 4,
-                 max_rounds: int = 3) -> np.ndarray:
+                 max_rounds: int = 1) -> np.ndarray:
     """Pull the 8-connected path taut with straight segments that never cost more than the path.
 
     OpenCV's Douglas-Peucker (``approxPolyDP``, ``epsilon`` cells) proposes the vertices; each
