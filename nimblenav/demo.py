@@ -244,16 +244,17 @@ def goal_timeouts(plans: Sequence[RobotPlan], fixed: float = 0.0) -> Dict[str, f
 
     Why from the distance: a goal 25 m away on a user's large map needs two minutes at a
     Burger's 0.22 m/s, a goal in the arena twenty seconds. The limit is 30 s plus three times
-    the straight-line time from the previous pose (paths wind; recoveries take time), at
-    least 60 s.
+    the straight-line time from the farthest start or goal of the mission (paths wind,
+    recoveries take time, goals get reassigned), at least 60 s.
     """
+    poses = [(p.start.x, p.start.y) for p in plans] + [(g.x, g.y) for p in plans for g in p.goals]
     out: Dict[str, float] = {}
     for plan in plans:
-        previous = (plan.start.x, plan.start.y)
         for i, goal in enumerate(plan.goals):
-            travel = _distance(previous, (goal.x, goal.y)) / BURGER_MAX_SPEED
+            # From the farthest pose any robot may come from: the dispatcher may hand the goal
+            # to another robot when its own fails.
+            travel = max(_distance(q, (goal.x, goal.y)) for q in poses) / BURGER_MAX_SPEED
             out[f"{plan.name}_g{i}"] = float(fixed) if fixed > 0 else round(max(60.0, 30.0 + 3.0 * travel), 1)
-            previous = (goal.x, goal.y)
     return out
 
 

@@ -353,11 +353,13 @@ def test_goal_limits_grow_with_distance():
     plans = _plans()
     limits = demo.goal_timeouts(plans)
     assert set(limits) == {"turtle_0_g0", "turtle_0_g1", "turtle_1_g0"}
-    # turtle_0: 1.5 m, then 1.0 m from its first goal; turtle_1: 0.71 m. Short hops get the floor.
-    assert limits["turtle_0_g0"] == pytest.approx(max(60.0, 30 + 3 * 1.5 / 0.22), abs=0.1)
-    assert limits["turtle_0_g1"] == 60.0 and limits["turtle_1_g0"] == 60.0
-    far = [RobotPlan("turtle_0", Pose2D(0.0, 0.0), (Pose2D(22.0, 0.0),))]
-    assert demo.goal_timeouts(far)["turtle_0_g0"] == pytest.approx(30 + 3 * 100, abs=0.1)
-    assert demo.mission_timeout(plans, limits) == pytest.approx(60 + 2 * (limits["turtle_0_g0"] + 60.0), abs=0.1)
+    # The arena-sized mission: every goal is under 2 m from every pose, so each gets the 60 s floor.
+    assert set(limits.values()) == {60.0}
+    # A large map: each limit is from the farthest pose (g1 is 1 m from g0 but 21 m from the start).
+    far = [RobotPlan("turtle_0", Pose2D(0.0, 0.0), (Pose2D(22.0, 0.0), Pose2D(21.0, 0.0)))]
+    far_limits = demo.goal_timeouts(far)
+    assert far_limits == pytest.approx({"turtle_0_g0": 30 + 3 * 100, "turtle_0_g1": 30 + 3 * 21 / 0.22}, abs=0.1)
+    assert demo.mission_timeout(far, far_limits) == pytest.approx(60 + 2 * sum(far_limits.values()), abs=0.1)
+    assert demo.mission_timeout(plans, limits) == pytest.approx(60 + 2 * 120.0, abs=0.1)  # turtle_0: 2 goals
     assert demo.mission_timeout(plans, limits, fixed=99.0) == 99.0
     assert set(demo.goal_timeouts(plans, 45.0).values()) == {45.0}
