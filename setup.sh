@@ -24,7 +24,7 @@ else
 fi
 log "platform: $PLATFORM"
 
-COMMON_APT="python3-venv python3-pip cmake g++ make xvfb xdotool"
+COMMON_APT="python3-venv python3-pip cmake g++ make xvfb xdotool graphviz"
 if [ "$PLATFORM" = debian12 ]; then
   # Debian's own ROS 1 (ros_comm 1.15.15, ROS under /usr). No navigation stack exists here.
   APT="$COMMON_APT catkin python3-catkin-pkg python3-empy python3-rospy python3-roslaunch
