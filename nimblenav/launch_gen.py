@@ -46,6 +46,7 @@ from scipy import ndimage
 
 from nimblenav.io_utils import atomic_write_text
 from nimblenav.mapping.map_files import OccupancyMap, read_map
+from nimblenav.sim.world import RobotSpec as SimRobotSpec
 
 NAV_STACKS = ("ros", "lite")
 SIMULATORS = ("lite", "stage", "none")
@@ -77,13 +78,12 @@ class MachineSpec:
 
 
 @dataclass(frozen=True)
-class RobotSpec:
-    """One robot: namespace (= frame prefix), initial pose in ``map``, optional machine."""
+class RobotSpec(SimRobotSpec):
+    """One robot: namespace (= frame prefix), initial pose in ``map``, optional machine.
 
-    name: str
-    x: float
-    y: float
-    yaw: float = 0.0
+    The simulator's robot description plus where the robot's nodes run.
+    """
+
     machine: Optional[MachineSpec] = None
 
 
