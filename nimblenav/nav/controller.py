@@ -12,6 +12,9 @@ Each cycle, as base_local_planner's TrajectoryPlanner does:
    rolled out for ``sim_time``; a rollout whose footprint touches a lethal or unknown cell is
    illegal, one crossing an unreachable cell is impossible; the rest cost
    ``path_distance_bias * path_dist + goal_distance_bias * goal_dist + occdist_scale * max_cost``.
+   Slow forward rollouts are also checked out to ``heading_lookahead`` metres along their arc (a
+   deliberate addition, see ``_reject_dead_ends``), so the robot does not creep into a dead end
+   beside a wall tip in a narrow corridor.
 4. In-place rotations are tried next (preferring the one that faces the goal), then a slow
    escape backwards, as TrajectoryPlanner does.
 5. Within ``xy_goal_tolerance`` the robot stops with its acceleration limits (until its odometry
@@ -207,13 +210,15 @@ class TrajectoryPlanner:
             return ControlResult(ok=False, reason="Cannot rotate to the goal orientation in place.", local_plan=plan)
         return ControlResult(ok=True, vx=0.0, vth=v, trajectory=traj, local_plan=plan)
 
-    def _rollout(self, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray) -> np.ndarray:
-        """(K, N, 3) poses of constant-velocity arcs over sim_time (first pose = the robot)."""
+    def _rollout(self, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray,
+                 sim_time: Optional[float] = None) -> np.ndarray:
+        """(K, N, 3) poses of constant-velocity arcs over ``sim_time`` (default: the parameter), from the robot."""
         p = self.params
+        horizon = p.sim_time if sim_time is None else sim_time
         vmag = np.abs(vxs)
-        steps = np.maximum(vmag * p.sim_time / p.sim_granularity, np.abs(vths) * p.sim_time / p.angular_sim_granularity)
+        steps = np.maximum(vmag * horizon / p.sim_granularity, np.abs(vths) * horizon / p.angular_sim_granularity)
         n = max(1, int(np.max(steps) + 0.5))
-        dt = p.sim_time / n
+        dt = horizon / n
         k = len(vxs)
         th = robot[2] + np.outer(vths, np.arange(n)) * dt
         x = np.empty((k, n))
@@ -245,6 +250,30 @@ class TrajectoryPlanner:
                     + p.occdist_scale * occ)
         cost = np.where(impossible, -2.0, cost)
         return np.where(illegal, -1.0, cost)
+
+    def _reject_dead_ends(self, costmap: Costmap, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray,
+                          costs: np.ndarray) -> np.ndarray:
+        """Drop slow forward rollouts whose arc, continued to ``heading_lookahead`` metres, collides.
+
+        Deliberate difference from TrajectoryPlanner: at ``min_vel_x`` a 1.5 s rollout covers a few
+        centimetres, so beside a wall tip in a narrow corridor the cheapest one creeps into a pose
+        from which every forward motion is illegal, the escape backs it out, and it creeps in again
+        until move_base reports oscillation. Checking the same arc out to the lookahead distance
+        keeps it out of such pockets. If that leaves nothing legal the original costs stand.
+        """
+        p = self.params
+        short = np.nonzero((costs >= 0) & (vxs > 0) & (vxs * p.sim_time < p.heading_lookahead))[0]
+        if len(short) == 0:
+            return costs
+        times = np.round(p.heading_lookahead / vxs[short], 3)
+        out = costs.copy()
+        for t in np.unique(times):
+            sel = short[times == t]
+            trajs = self._rollout(robot, vxs[sel], vths[sel], sim_time=float(t))
+            k, n, _ = trajs.shape
+            bad = (costmap.footprint_cells_cost(trajs.reshape(-1, 3)).reshape(k, n) < 0).any(axis=1)
+            out[sel[bad]] = -1.0
+        return out if (out >= 0).any() else costs
 
     def _best_trajectory(self, costmap: Costmap, robot: Pose2D, vx: float, vth: float, plan: np.ndarray,
                          dist_goal: float) -> ControlResult:
@@ -284,6 +313,7 @@ class TrajectoryPlanner:
             vths = np.tile(np.concatenate(([0.0], vth_s)), len(vx_s))
             trajs = self._rollout(robot, vxs, vths)
             costs = self._score(costmap, trajs, path_f, goal_f)
+            costs = self._reject_dead_ends(costmap, robot, vxs, vths, costs)
             legal = np.nonzero(costs >= 0)[0]
             if len(legal):
                 i = legal[np.argmin(costs[legal])]

@@ -1,0 +1,146 @@
+"""Regression (issue 7): the controller drives a Burger through demo-like narrow corridors and around
+thin wall tips, in a ROS-free kinematic loop with move_base's replanning and oscillation watch."""
+from __future__ import annotations
+
+import math
+from typing import List, Tuple
+
+import numpy as np
+import pytest
+
+from nimblenav.nav.controller import TrajectoryPlanner
+from nimblenav.nav.costmap import Costmap, Observation
+from nimblenav.nav.params import CostmapParams, TrajectoryPlannerParams
+from nimblenav.nav.planner import NavfnPlanner
+
+BURGER = [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
+RES = 0.05
+
+
+def maze(corridor: float) -> np.ndarray:
+    """A serpentine: outer box and 0.1 m walls from alternate sides, ``corridor`` m apart (demo-like)."""
+    gap = int(round(corridor / RES))
+    n_walls = 3
+    h = (n_walls + 1) * (gap + 2) + 1
+    w = int(round(2.4 / RES))
+    occ = np.zeros((h, w), np.int8)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = 100
+    for i in range(n_walls):
+        row = (i + 1) * (gap + 2) - 1
+        if i % 2 == 0:
+            occ[row:row + 2, gap + 1:] = 100   # opening on the left, one corridor wide
+        else:
+            occ[row:row + 2, :w - gap - 1] = 100
+    return occ
+
+
+def scan(occ: np.ndarray, pose, beams: int = 360, max_range: float = 3.5,
+         origin: Tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """A laser's hit points: the first wall cell along each beam (walls hide what is behind them)."""
+    h, w = occ.shape
+    ang = np.linspace(-math.pi, math.pi, beams, endpoint=False)
+    r = np.arange(0.0, max_range, RES / 2)
+    xs = pose[0] + np.outer(np.cos(ang), r)
+    ys = pose[1] + np.outer(np.sin(ang), r)
+    mx = np.clip(((xs - origin[0]) / RES).astype(int), 0, w - 1)
+    my = np.clip(((ys - origin[1]) / RES).astype(int), 0, h - 1)
+    hit = occ[my, mx] == 100
+    first = np.argmax(hit, axis=1)
+    ok = hit[np.arange(beams), first]
+    return np.column_stack((xs[ok, first[ok]], ys[ok, first[ok]]))
+
+
+def burger_params() -> TrajectoryPlannerParams:
+    """config/base_local_planner_params.yaml (TurtleBot3 Burger)."""
+    return TrajectoryPlannerParams(max_vel_x=0.22, min_vel_x=0.05, max_vel_theta=2.75, min_vel_theta=-2.75,
+                                   min_in_place_vel_theta=0.6, escape_vel=-0.1, acc_lim_x=2.5, acc_lim_theta=3.2,
+                                   holonomic_robot=False, xy_goal_tolerance=0.10, yaw_goal_tolerance=0.17,
+                                   sim_time=1.5, vx_samples=6, vtheta_samples=20, sim_period=0.1,
+                                   path_distance_bias=0.6, goal_distance_bias=0.8, occdist_scale=0.01,
+                                   heading_lookahead=0.325)
+
+
+def drive(occ: np.ndarray, start, goal, steps: int = 2500,
+          see_all: bool = False,
+          origin: Tuple[float, float] = (0.0, 0.0)) -> Tuple[str, List[Tuple[float, float, float]], Costmap]:
+    """Replan at 2 Hz, control at 10 Hz; 'oscillating' as move_base (0.2 m within 10 s).
+
+    The local costmap sees a laser's first hits, or with ``see_all`` every wall cell within 3 m.
+    """
+    h, w = occ.shape
+    g = Costmap(CostmapParams(name="global_costmap", static_layer=True, footprint=BURGER, inflation_radius=1.0,
+                              cost_scaling_factor=3.0))
+    g.set_static_map(occ.ravel(), w, h, RES, origin)
+    local = Costmap(CostmapParams(name="local_costmap", rolling_window=True, width=3.0, height=3.0,
+                                  footprint=BURGER, inflation_radius=1.0, cost_scaling_factor=3.0))
+    tp = TrajectoryPlanner(burger_params())
+    walls = np.argwhere(occ == 100)[:, ::-1] * RES + RES / 2 + np.asarray(origin)
+    pose = list(start)
+    vel = (0.0, 0.0)
+    ref, t_ref = tuple(pose), 0
+    poses = []
+    for k in range(steps):
+        if k % 5 == 0:
+            plan = NavfnPlanner().make_plan(g, tuple(pose), goal)
+            assert plan.ok, plan.reason
+            tp.set_plan(plan.poses)
+        if see_all:
+            hits = walls[np.hypot(walls[:, 0] - pose[0], walls[:, 1] - pose[1]) < 3.0]
+        else:
+            hits = scan(occ, pose, origin=origin)
+        local.add_observation(Observation((pose[0], pose[1]), hits, 0.0, obstacle_range=3.0, raytrace_range=3.5))
+        local.update(tuple(pose))
+        res = tp.compute(local, tuple(pose), vel)
+        if res.goal_reached:
+            return "reached", poses, g
+        vel = (res.vx, res.vth) if res.ok else (0.0, 0.0)
+        if math.hypot(pose[0] - ref[0], pose[1] - ref[1]) >= 0.2:
+            ref, t_ref = tuple(pose), k
+        if k - t_ref > 100:
+            return "oscillating", poses, g
+        pose[2] += vel[1] * 0.05
+        pose[0] += vel[0] * math.cos(pose[2]) * 0.1
+        pose[1] += vel[0] * math.sin(pose[2]) * 0.1
+        pose[2] += vel[1] * 0.05
+        poses.append(tuple(pose))
+    return "timeout", poses, g
+
+
+@pytest.mark.parametrize("corridor", [0.7, 0.8])
+def test_burger_threads_a_serpentine_maze(corridor: float) -> None:
+    occ = maze(corridor)
+    h, w = occ.shape
+    start = (2.4 - 0.4, (corridor + RES) / 2, math.pi)
+    goal = (2.4 - 0.4, (h - 1) * RES - corridor / 2, 0.0)
+    outcome, poses, g = drive(occ, start, goal)
+    assert outcome == "reached", f"{outcome} at {poses[-1] if poses else start}"
+    # the body (unpadded footprint, sampled every 1 cm) never enters a wall cell
+    xs, ys = np.meshgrid(np.arange(-0.105, 0.0411, 0.01), np.arange(-0.105, 0.1051, 0.01))
+    body = np.column_stack((xs.ravel(), ys.ravel()))
+    for x, y, yaw in poses:
+        c, s = math.cos(yaw), math.sin(yaw)
+        pts = np.column_stack((x + c * body[:, 0] - s * body[:, 1], y + s * body[:, 0] + c * body[:, 1]))
+        mx, my, _ = g.world_to_cells(pts)
+        assert not (g.static[my, mx] == 254).any(), (x, y, yaw)
+
+
+def test_burger_rounds_the_wall_tip_of_the_seed_1_demo_maze(tmp_path) -> None:
+    """The demo's scene seed 1, turtle_1's second goal: the plan hugs a wall tip in a 0.75 m corridor.
+
+    Before the fix the controller crept at min_vel_x into the pocket beside the tip, backed out
+    (escape), crept in again and move_base aborted "Robot is oscillating".
+    """
+    from nimblenav.demo import make_map, overhead_image, parse_options, plan_robots
+    from nimblenav.mapping.map_files import read_map
+
+    opts = parse_options(["--scene-seed", "1"])
+    image, _ = overhead_image(opts)
+    occ_map = read_map(make_map(image, opts, str(tmp_path)).yaml_path)
+    assert occ_map.resolution == pytest.approx(RES)
+    start, goal = plan_robots(occ_map, opts)[1].goals[:2]
+    # the poses as the demo's mission.yaml sends them (rounded), the goal it lost
+    start = (round(start.x, 3), round(start.y, 3), round(start.yaw, 3))
+    goal = (round(goal.x, 3), round(goal.y, 3), round(goal.yaw, 3))
+    outcome, poses, _ = drive(occ_map.data, start, goal, steps=1500, see_all=True,
+                              origin=(occ_map.origin[0], occ_map.origin[1]))
+    assert outcome == "reached", f"{outcome} at {poses[-1] if poses else start}"
