@@ -1,7 +1,6 @@
 """Conversions between NimbleNav's ROS-free types and ROS messages, shared by every node."""
 from __future__ import annotations
 
-import math
 from typing import Optional, Tuple
 
 import numpy as np
@@ -10,16 +9,18 @@ from geometry_msgs.msg import Pose, Quaternion
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 
 from nimblenav.mapping.map_files import OccupancyMap
+from nimblenav.nav.geometry import quaternion_from_yaw, yaw_from_quaternion
 
 
 def yaw_to_quaternion(yaw: float) -> Quaternion:
     """A unit quaternion for a rotation of ``yaw`` radians about z."""
-    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+    x, y, z, w = quaternion_from_yaw(yaw)
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def quaternion_to_yaw(q: Quaternion) -> float:
     """Yaw (rotation about z) of a quaternion; roll and pitch are ignored."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    return yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
 
 def pose2d(x: float, y: float, yaw: float) -> Pose:

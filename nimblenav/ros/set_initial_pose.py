@@ -18,24 +18,19 @@ import argparse
 import math
 import sys
 import time
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Sequence
 
 import rospy
 from geometry_msgs.msg import PoseWithCovarianceStamped
 
+# rviz's 2D tools only ever make a rotation about z.
+from nimblenav.nav.geometry import quaternion_from_yaw as yaw_to_quaternion
+from nimblenav.nav.geometry import shortest_angular_distance
+from nimblenav.nav.geometry import yaw_from_quaternion as quaternion_to_yaw
+
 #: rviz's SetInitialPose defaults: "X std deviation"/"Y std deviation" 0.5 m, "Theta" π/12.
 RVIZ_XY_STD = 0.5
 RVIZ_YAW_STD = math.pi / 12.0
-
-
-def yaw_to_quaternion(yaw: float) -> Tuple[float, float, float, float]:
-    """(x, y, z, w) of a rotation by ``yaw`` about z: the only rotation rviz's 2D tools make."""
-    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
-
-
-def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
-    """Yaw (rad, in (-π, π]) of a quaternion, as tf's getYaw computes it."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def rviz_covariance(xy_std: float = RVIZ_XY_STD, yaw_std: float = RVIZ_YAW_STD) -> List[float]:
@@ -81,8 +76,7 @@ def pose_matches(msg: PoseWithCovarianceStamped, x: float, y: float, yaw: float,
     """True if ``msg``'s pose is within the tolerances of (x, y, yaw)."""
     p = msg.pose.pose.position
     o = msg.pose.pose.orientation
-    dyaw = math.atan2(math.sin(quaternion_to_yaw(o.x, o.y, o.z, o.w) - yaw),
-                      math.cos(quaternion_to_yaw(o.x, o.y, o.z, o.w) - yaw))
+    dyaw = shortest_angular_distance(yaw, quaternion_to_yaw(o.x, o.y, o.z, o.w))
     return math.hypot(p.x - x, p.y - y) <= xy_tol and abs(dyaw) <= yaw_tol
 
 

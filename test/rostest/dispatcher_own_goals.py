@@ -10,16 +10,14 @@ import rostest
 from dispatcher_common import goals_by_id, run_dispatcher
 from nav_msgs.msg import Odometry
 
+from nimblenav.ros.msg_conv import quaternion_to_yaw as yaw_of
+
 MISSION = {
     "name": "own_goals", "goal_timeout_s": 60.0,
     "waypoints": {"turtle_0": [{"id": "t0_a", "x": 1.8, "y": 1.0, "yaw": 0.0},
                                {"id": "t0_b", "x": 2.2, "y": 1.5, "yaw": 1.5708}],
                   "turtle_1": [{"id": "t1_a", "x": 2.7, "y": 2.5, "yaw": 3.1416}]},
 }
-
-
-def yaw_of(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 class OwnGoals(unittest.TestCase):

@@ -11,11 +11,9 @@ from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 from nav_msgs.msg import Odometry
 from std_msgs.msg import UInt32
 
+from nimblenav.ros.msg_conv import quaternion_to_yaw as yaw_of
+
 STATE_NAMES = {v: k for k, v in vars(GoalStatus).items() if k.isupper() and isinstance(v, int)}
-
-
-def yaw_of(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def make_goal(x: float, y: float, yaw: float = 0.0, frame: str = "map",

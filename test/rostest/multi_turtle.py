@@ -25,13 +25,11 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from move_base_msgs.msg import MoveBaseAction
 from nav_msgs.msg import OccupancyGrid
 
+from nimblenav.ros.msg_conv import quaternion_to_yaw as yaw_of
+
 PKG = "nimblenav"
 ROBOTS = ("turtle_0", "turtle_1")
 CHAIN = ("map", "{ns}/odom", "{ns}/base_footprint", "{ns}/base_link", "{ns}/base_scan")
-
-
-def yaw_of(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 class MultiTurtle(unittest.TestCase):

@@ -30,13 +30,11 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 from move_base_msgs.msg import MoveBaseActionGoal
 from nav_msgs.msg import OccupancyGrid
 
+from nimblenav.ros.msg_conv import quaternion_to_yaw as yaw_of
+
 PKG = "nimblenav"
 ROBOTS = ("turtle_0", "turtle_1")
 BACKGROUND = (48, 48, 48)  # the config's "Background Color"
-
-
-def yaw_of(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def read_xwd(path: str) -> np.ndarray:

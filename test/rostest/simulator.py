@@ -22,14 +22,11 @@ from std_msgs.msg import UInt32
 from std_srvs.srv import Empty
 
 from nimblenav.localization import pose_2d, transform
+from nimblenav.ros.msg_conv import quaternion_to_yaw as yaw_of
 
 R = 0.105  # Burger radius
 SCAN_X = -0.032
 START = {"turtle_0": (1.0, 2.0, 0.0), "turtle_1": (1.6, 2.0, math.pi)}
-
-
-def yaw_of(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def angle_diff(a: float, b: float) -> float:
