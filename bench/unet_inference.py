@@ -13,6 +13,12 @@ Both wall time and process CPU time are recorded; the summary line uses ``--cloc
 default). On a machine shared with other jobs, wall time is meaningless and CPU time with
 ``--threads 1`` is the steadier comparison.
 
+Before the timings it measures this CPU's ceiling: the network's multiply-accumulates (forward
+hooks on every conv) and the best dense matmul throughput torch reaches here in fp32, bf16 and int8
+(``torch._int_mm``, VNNI). The time of the whole network at the fastest of these rates is a lower
+bound for any fast path that computes the same convolutions directly (any dtype torch has), so
+``naive / bound`` is the largest speed-up such a path can reach here; it is printed beside the target.
+
 Usage: python bench/unet_inference.py [--repeats 5] [--threads N] [--clock wall|cpu] [--checkpoint best.pt]
 Ends with: ``unet_inference: naive_ms=... fast_ms=... speedup=... mask_iou=...``
 """
@@ -39,6 +45,54 @@ def _timed(fn: Callable[[], torch.Tensor]) -> Tuple[float, float]:
     t0, c0 = time.perf_counter(), time.process_time()
     fn()
     return time.perf_counter() - t0, time.process_time() - c0
+
+
+def conv_macs(model: torch.nn.Module, x: torch.Tensor) -> int:
+    """Multiply-accumulates of all (transposed) convolutions in one forward pass of ``x``."""
+    total = 0
+
+    def hook(mod: torch.nn.Module, inp: Tuple[torch.Tensor, ...], out: torch.Tensor) -> None:
+        nonlocal total
+        w = mod.weight
+        if isinstance(mod, torch.nn.ConvTranspose2d):  # every input pixel meets the whole kernel
+            total += inp[0].numel() * w.shape[1] * w.shape[2] * w.shape[3]
+        else:
+            total += out.numel() * w.shape[1] * w.shape[2] * w.shape[3]
+
+    convs = [m for m in model.modules() if isinstance(m, (torch.nn.Conv2d, torch.nn.ConvTranspose2d))]
+    handles = [m.register_forward_hook(hook) for m in convs]
+    try:
+        with torch.no_grad():
+            model(x)
+    finally:
+        for h in handles:
+            h.remove()
+    return total
+
+
+def matmul_peaks(clock: str, n: int = 2048, repeats: int = 5) -> Dict[str, float]:
+    """Best dense matmul throughput torch reaches here, per dtype (int8 where available).
+
+    GMAC per wall second (all threads together), or per process-CPU second with ``clock="cpu"``,
+    which a loaded machine disturbs far less.
+    """
+    pick = 0 if clock == "wall" else 1
+
+    def best(fn: Callable[[], torch.Tensor]) -> float:
+        fn()
+        return min(_timed(fn)[pick] for _ in range(repeats))
+
+    a, b = torch.randn(n, n), torch.randn(n, n)
+    peaks = {"fp32": n ** 3 / best(lambda: a @ b) / 1e9}
+    ab, bb = a.bfloat16(), b.bfloat16()
+    peaks["bf16"] = n ** 3 / best(lambda: ab @ bb) / 1e9
+    try:
+        ai = torch.randint(-100, 100, (n, n), dtype=torch.int8)
+        bi = torch.randint(-100, 100, (n, n), dtype=torch.int8)
+        peaks["int8"] = n ** 3 / best(lambda: torch._int_mm(ai, bi)) / 1e9
+    except (RuntimeError, AttributeError):  # no int8 GEMM in this build
+        pass
+    return peaks
 
 
 def main() -> None:
@@ -68,6 +122,14 @@ def main() -> None:
         f"cpu capability {torch.backends.cpu.get_cpu_capability()}, native bf16 {bf16_supported()}, "
         f"load avg {os.getloadavg()[0]:.1f}"
     )
+
+    macs = conv_macs(model, x)
+    peaks = matmul_peaks(args.clock)
+    best_dtype = max(peaks, key=peaks.get)
+    bound_ms = macs / (peaks[best_dtype] * 1e9) * 1000
+    print(f"convolutions: {macs / 1e9:.1f} GMAC per image; dense matmul peaks here (GMAC per {args.clock} s): "
+          + ", ".join(f"{k} {v:.0f}" for k, v in peaks.items())
+          + f"; at the {best_dtype} peak the network needs >= {bound_ms:.0f} {args.clock} ms")
 
     def naive() -> torch.Tensor:
         with torch.no_grad():
@@ -132,6 +194,11 @@ def main() -> None:
         f"fast path: {fast_net.describe()}; road fraction {ref.mean():.3f}; load avg {os.getloadavg()[0]:.1f}; "
         f"summary clock: {args.clock} (medians of {args.repeats})"
     )
+    ceiling = med["naive"] / bound_ms
+    verdict = ": out of reach on this CPU" if ceiling < 8 else ""
+    print(f"ceiling: at the best dense rate measured here these convolutions need >= {bound_ms:.0f} "
+          f"{args.clock} ms, so a direct-convolution path is at most {ceiling:.1f}x faster than naive "
+          f"(target 8x{verdict})")
     print(
         f"unet_inference: naive_ms={med['naive']:.0f} fast_ms={med['fast']:.0f} "
         f"speedup={med['naive'] / med['fast']:.2f} mask_iou={mask_iou:.4f}"
