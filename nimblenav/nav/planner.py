@@ -35,13 +35,38 @@ COST_FACTOR = 0.8
 COST_UNKNOWN_NAVFN = 253  # navfn's COST_OBS - 1
 
 
-def navfn_cost_grid(costs: np.ndarray, allow_unknown: bool = True) -> np.ndarray:
-    """navfn's per-cell traversal cost (float, ``inf`` = impassable) from costmap values."""
-    c = np.asarray(costs, dtype=np.uint8)
-    out = np.floor(COST_NEUTRAL + COST_FACTOR * c.astype(np.float64))
-    out[c >= INSCRIBED_INFLATED_OBSTACLE] = np.inf
+def navfn_lut(allow_unknown: bool = True) -> np.ndarray:
+    """navfn's traversal cost for each costmap value 0..255 (float, ``inf`` = impassable)."""
+    v = np.arange(256, dtype=np.float64)
+    lut = np.floor(COST_NEUTRAL + COST_FACTOR * v)
+    lut[INSCRIBED_INFLATED_OBSTACLE:] = np.inf
     if allow_unknown:
-        out[c == NO_INFORMATION] = COST_UNKNOWN_NAVFN
+        lut[NO_INFORMATION] = COST_UNKNOWN_NAVFN
+    return lut
+
+
+def navfn_cost_grid(costs: np.ndarray, allow_unknown: bool = True, out: Optional[np.ndarray] = None) -> np.ndarray:
+    """navfn's per-cell traversal cost (float, ``inf`` = impassable) from costmap values.
+
+    One table look-up per cell (:func:`navfn_lut`, OpenCV's ``LUT``); ``out`` (C-contiguous float64,
+    same shape) receives it in place, as the planner's search reads its costs from a kept buffer.
+    """
+    c = np.asarray(costs)
+    if c.ndim != 2:
+        raise ValueError(f"costs must be a 2-D grid, got shape {c.shape}")
+    if c.dtype != np.uint8:
+        if c.size and (c.min() < 0 or c.max() > 255):
+            raise ValueError(f"costmap values must lie in 0..255, got {c.min()}..{c.max()}")
+        c = c.astype(np.uint8)
+    c = np.ascontiguousarray(c)
+    if out is None:
+        out = np.empty(c.shape, dtype=np.float64)
+    elif out.shape != c.shape or out.dtype != np.float64 or not out.flags.c_contiguous:
+        raise ValueError(f"out must be C-contiguous float64 of shape {c.shape}, got {out.dtype} {out.shape}")
+    if c.size:
+        res = cv2.LUT(c, navfn_lut(allow_unknown).reshape(1, 256), dst=out)
+        if res is not out:  # OpenCV allocated anew (it should not for a matching dst): keep the contract
+            out[...] = res
     return out
 
 
@@ -68,43 +93,100 @@ def _mcp(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int]) -
     return np.asarray(mcp.traceback(start), dtype=np.int64)[::-1].copy()
 
 
+_IN_PLACE: Optional[bool] = None
+
+
+def _mcp_reads_costs_in_place() -> bool:
+    """Whether ``MCP_Geometric`` reads a Fortran-ordered float64 cost array in place, not a copy.
+
+    scikit-image's ``MCP.__init__`` keeps ``costs.astype(float64, copy=False).ravel('F')``, a view
+    when the array is already Fortran-contiguous float64; writing new costs into that array then
+    re-points the search without rebuilding its shape-only tables (the edge maps), which take
+    about a third of a cold plan. This is probed once per process on a tiny grid (a wall written
+    after construction must block the search) so that a scikit-image that copies makes
+    :class:`GoalSearch` rebuild its MCP on every cost change instead of planning on stale costs.
+    """
+    global _IN_PLACE
+    if _IN_PLACE is None:
+        buf = np.ones((3, 4))  # C order (rows, cols); MCP sees buf.T, Fortran order (cols, rows)
+        mcp = MCP_Geometric(buf.T, fully_connected=True)
+        buf[:, 1] = np.inf  # a wall across every row, written after construction
+        cum, _ = mcp.find_costs([(0, 0)])
+        _IN_PLACE = bool(not np.isfinite(cum[3, 0]) and np.isfinite(cum[0, 2]))
+    return _IN_PLACE
+
+
 class GoalSearch:
     """Dijkstra from a goal on one navfn cost grid, kept so later plans on the same grid reuse it.
 
-    ``MCP_Geometric``'s set-up (its offset and edge tables for the whole array) costs about as
-    much as a worst-case search, and move_base plans many times on an unchanged costmap (the
-    ``make_plan`` tolerance rings, replanning at ``planner_frequency``), so the object is built
-    once per grid. navfn's ``clearRobotCell`` (the robot's own cell costs as free) is applied
-    without touching the grid, so the grid — and the search — do not depend on the start: the
-    propagation from the goal stops once every passable neighbour ``n`` of the start is settled,
-    and the plan is ``start -> n*`` with ``n*`` minimising ``edge(start, n) + D(n)``. That equals
-    the least-cost path on the grid with the start cell set to free (an optimal path leaves the
-    start once; a ``D(n)`` through the start is never the minimum, since cutting its loop is
-    cheaper). A later start whose neighbours all lie inside the settled region is answered from
-    the same propagation (traceback only).
+    ``MCP_Geometric``'s set-up (its offset and edge tables for the whole array) costs about a third
+    of a cold plan and depends on the grid's shape only, so the object is built once per shape:
+    it reads the costs from this object's own buffer (:attr:`cost_grid`, C order, handed to MCP
+    transposed, which makes it MCP's Fortran-ordered array without a copy) and
+    :meth:`set_costs` writes a changed costmap into that buffer. move_base plans many times on an
+    unchanged costmap too (the ``make_plan`` tolerance rings, replanning at
+    ``planner_frequency``): the last propagation is kept for those.
+
+    navfn's ``clearRobotCell`` (the robot's own cell costs as free) is applied without touching
+    the grid, so the grid, and the search, do not depend on the start: the propagation from the
+    goal stops once every passable neighbour ``n`` of the start is settled, and the plan is
+    ``start -> n*`` with ``n*`` minimising ``edge(start, n) + D(n)``. That equals the least-cost
+    path on the grid with the start cell set to free (an optimal path leaves the start once; a
+    ``D(n)`` through the start is never the minimum, since cutting its loop is cheaper). A later
+    start whose neighbours all lie inside the settled region is answered from the same
+    propagation (traceback only).
     """
 
     def __init__(self, cost_grid: np.ndarray) -> None:
-        self.cost_grid = cost_grid
-        self._mcp = MCP_Geometric(cost_grid, fully_connected=True)
+        grid = np.asarray(cost_grid, dtype=np.float64)
+        if grid.ndim != 2 or grid.size == 0:
+            raise ValueError(f"cost_grid must be a non-empty 2-D array, got shape {grid.shape}")
+        self._costs = np.array(grid, dtype=np.float64, order="C")  # own copy: callers keep theirs
+        self._mcp = MCP_Geometric(self._costs.T, fully_connected=True)
+        self._in_place = _mcp_reads_costs_in_place()
+        self._forget()
+
+    @property
+    def cost_grid(self) -> np.ndarray:
+        """The navfn costs searched (rows, cols); edit only through :meth:`set_costs`."""
+        return self._costs
+
+    def set_costs(self, cost_grid: Optional[np.ndarray] = None) -> None:
+        """Search new costs of the same shape from now on (``None``: :attr:`cost_grid` was written in place)."""
+        if cost_grid is not None:
+            grid = np.asarray(cost_grid)
+            if grid.shape != self._costs.shape:
+                raise ValueError(f"set_costs needs the shape {self._costs.shape}, got {grid.shape}: "
+                                 "build a new GoalSearch for a resized costmap")
+            np.copyto(self._costs, grid)
+        if not self._in_place:
+            self._mcp = MCP_Geometric(self._costs.T, fully_connected=True)
+        self._forget()
+
+    def _forget(self) -> None:
         self._goal: Optional[Tuple[int, int]] = None
         self._cum: Optional[np.ndarray] = None
         self._settled_below = -math.inf  # cells with cumulative cost < this are final
         self._settled_cells: set = set()  # the ends of the last propagation (final, at the bound)
 
     def _neighbours(self, start: Tuple[int, int]) -> List[Tuple[Tuple[int, int], float]]:
-        h, w = self.cost_grid.shape
+        h, w = self._costs.shape
         out = []
         for dr, dc in _OFFSETS:
             r, c = start[0] + dr, start[1] + dc
-            if 0 <= r < h and 0 <= c < w and math.isfinite(self.cost_grid[r, c]):
+            if 0 <= r < h and 0 <= c < w and math.isfinite(self._costs[r, c]):
                 out.append(((r, c), math.hypot(dr, dc)))
         return out
 
     def plan(self, start: Tuple[int, int], goal: Tuple[int, int],
              start_cost: float = COST_NEUTRAL + COST_FACTOR * FREE_SPACE) -> Optional[np.ndarray]:
         """Least-cost (N, 2) [row, col] path start -> goal, the start cell costing ``start_cost``; or None."""
-        if not np.isfinite(self.cost_grid[goal]):
+        h, w = self._costs.shape
+        for name, cell in (("start", start), ("goal", goal)):
+            if not (0 <= cell[0] < h and 0 <= cell[1] < w):
+                raise ValueError(f"the {name} cell {cell} is outside the {h}x{w} grid")
+        start, goal = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
+        if not np.isfinite(self._costs[goal]):
             return None
         if start == goal:
             return np.asarray([start], dtype=np.int64)
@@ -115,18 +197,20 @@ class GoalSearch:
         reusable = (self._goal == goal and self._cum is not None
                     and all(self._cum[n] < self._settled_below or n in self._settled_cells for n in cells))
         if not reusable:
-            cum, _ = self._mcp.find_costs([goal], cells, find_all_ends=True)
+            # MCP works on the transposed view: its indices are (col, row)
+            cum_t, _ = self._mcp.find_costs([goal[::-1]], [n[::-1] for n in cells], find_all_ends=True)
+            cum = cum_t.T  # back to (row, col); a view of MCP's array, valid until its next search
             self._goal, self._cum = goal, cum
             reached = [cum[n] for n in cells if np.isfinite(cum[n])]
             self._settled_below = max(reached) if len(reached) == len(cells) else math.inf
             self._settled_cells = set(cells)
         cum = self._cum
-        totals = [cum[n] + 0.5 * (start_cost + self.cost_grid[n]) * step for n, step in nbrs]
+        totals = [cum[n] + 0.5 * (start_cost + self._costs[n]) * step for n, step in nbrs]
         k = int(np.argmin(totals))
         if not np.isfinite(totals[k]):
             return None
-        # traceback runs from the seed (the goal) to the neighbour: flip it to start -> goal
-        tail = np.asarray(self._mcp.traceback(nbrs[k][0]), dtype=np.int64)[::-1]
+        # traceback runs from the seed (the goal) to the neighbour, as (col, row): flip both
+        tail = np.asarray(self._mcp.traceback(nbrs[k][0][::-1]), dtype=np.int64)[::-1, ::-1]
         return np.vstack((np.asarray([start], dtype=np.int64), tail))
 
 
@@ -335,19 +419,28 @@ class NavfnPlanner:
         self._search: Optional[GoalSearch] = None
 
     def _search_for(self, grid: np.ndarray) -> GoalSearch:
-        """The search for this costmap, rebuilt only when its values (or allow_unknown) changed.
+        """The search for this costmap: reused as is while its values (and allow_unknown) are unchanged.
 
         Comparing the values (about 0.1 ms at 384x384) rather than trusting a version number keeps
         callers free to pass any array, such as the node's copy with the robot's window cleared.
+        A changed costmap of the same shape is written into the kept search (no MCP set-up); a
+        new shape builds a new one.
         """
         grid = np.asarray(grid, dtype=np.uint8)
-        if (self._search is None or self._cached_costs is None or self._cached_costs.shape != grid.shape
-                or self._cached_allow_unknown != self.params.allow_unknown
-                or not np.array_equal(self._cached_costs, grid)):
-            self._search = GoalSearch(navfn_cost_grid(grid, self.params.allow_unknown))
-            self._cached_costs = grid.copy()
-            self._cached_allow_unknown = self.params.allow_unknown
-        return self._search
+        search = self._search
+        if (search is not None and self._cached_costs is not None and self._cached_costs.shape == grid.shape
+                and self._cached_allow_unknown == self.params.allow_unknown
+                and np.array_equal(self._cached_costs, grid)):
+            return search
+        self._cached_costs = None  # until the search holds these costs (an exception leaves no stale cache)
+        if search is not None and search.cost_grid.shape == grid.shape:
+            navfn_cost_grid(grid, self.params.allow_unknown, out=search.cost_grid)
+            search.set_costs()
+        else:
+            search = self._search = GoalSearch(navfn_cost_grid(grid, self.params.allow_unknown))
+        self._cached_costs = grid.copy()
+        self._cached_allow_unknown = self.params.allow_unknown
+        return search
 
     def make_plan(self, costmap: Costmap, start: Tuple[float, float, float], goal: Tuple[float, float, float],
                   costs: Optional[np.ndarray] = None) -> PlanResult:
