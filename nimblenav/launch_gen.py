@@ -331,13 +331,27 @@ class RvizLayout:
     y: float = 0.0
 
 
-def rviz_layout(occ: Optional[OccupancyMap], width: int = 1200, height: int = 800) -> RvizLayout:
-    """Centre the top-down view on the map and fit it into the render area (about 2/3 of the window)."""
+def rviz_layout(occ: Optional[OccupancyMap], width: int = 1200, height: int = 800,
+                margin: float = 0.5) -> RvizLayout:
+    """Centre the top-down view on the map's known cells and fit them into the render area.
+
+    The render area is about 2/3 of the window (the displays panel takes the rest). A generated
+    map is a square canvas whose scene may fill a small part of it, the rest unknown (-1), so
+    the view fits the bounding box of the known cells plus ``margin`` metres, or the whole map
+    when nothing is known.
+    """
     if occ is None:
         return RvizLayout(width, height)
-    w_m, h_m = occ.width * occ.resolution, occ.height * occ.resolution
+    res = occ.resolution
+    rows, cols = np.nonzero(np.asarray(occ.data) != -1)
+    if len(rows):  # plain floats: the layout goes into YAML
+        x0, x1 = int(cols.min()) * res - margin, (int(cols.max()) + 1) * res + margin
+        y0, y1 = int(rows.min()) * res - margin, (int(rows.max()) + 1) * res + margin
+    else:
+        x0, x1, y0, y1 = 0.0, occ.width * res, 0.0, occ.height * res
+    w_m, h_m = x1 - x0, y1 - y0
     scale = max(5.0, min((width - 420) / w_m, (height - 140) / h_m) * 0.95)
-    return RvizLayout(width, height, round(scale, 2), occ.origin[0] + w_m / 2, occ.origin[1] + h_m / 2)
+    return RvizLayout(width, height, round(scale, 2), occ.origin[0] + (x0 + x1) / 2, occ.origin[1] + (y0 + y1) / 2)
 
 
 def _rgb(i: int) -> str:

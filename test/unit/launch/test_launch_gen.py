@@ -188,6 +188,18 @@ def test_rviz_layout_fits_the_map() -> None:
     assert layout.scale * 10.0 <= 1200 - 420
 
 
+def test_rviz_layout_fits_the_known_part_of_a_canvas() -> None:
+    # a 4 m x 2 m scene on a 20 m x 20 m unknown canvas, as the map generator pads it
+    data = np.full((400, 400), -1, np.int8)
+    data[100:140, 200:280] = 0
+    occ = OccupancyMap(data=data, resolution=0.05, origin=(-1.0, 0.5, 0.0))
+    layout = lg.rviz_layout(occ, 1200, 800, margin=0.5)
+    assert (layout.x, layout.y) == pytest.approx((-1.0 + 12.0, 0.5 + 6.0))
+    whole = lg.rviz_layout(OccupancyMap(data=np.full((400, 400), 0, np.int8), resolution=0.05), 1200, 800)
+    assert layout.scale > 4 * whole.scale  # the scene fills the view, not a corner of it
+    assert layout.scale * 5.0 <= 1200 - 420 and layout.scale * 3.0 <= 800 - 140
+
+
 def test_stage_world(tmp_path) -> None:
     data = walled_map().data
     write_map(str(tmp_path / "w"), data, 0.05, (-1.0, 0.5, 0.0))
