@@ -144,6 +144,10 @@ class GoalSearch:
         self._costs = np.array(grid, dtype=np.float64, order="C")  # own copy: callers keep theirs
         self._mcp = MCP_Geometric(self._costs.T, fully_connected=True)
         self._in_place = _mcp_reads_costs_in_place()
+        # MCP's offsets are (col, row) steps here; as steps of a flat (row, col) C-order index they
+        # walk its traceback array (see _walk)
+        w = self._costs.shape[1]
+        self._flat_steps = [int(dc) + int(dr) * w for dc, dr in np.asarray(self._mcp.offsets).tolist()]
         self._forget()
 
     @property
@@ -166,8 +170,32 @@ class GoalSearch:
     def _forget(self) -> None:
         self._goal: Optional[Tuple[int, int]] = None
         self._cum: Optional[np.ndarray] = None
+        self._trace: Optional[np.ndarray] = None  # MCP's traceback offsets, flat (row, col) C order
         self._settled_below = -math.inf  # cells with cumulative cost < this are final
         self._settled_cells: set = set()  # the ends of the last propagation (final, at the bound)
+
+    def _walk(self, cell: Tuple[int, int]) -> np.ndarray:
+        """(N, 2) [row, col] cells from ``cell`` back to the goal along the last propagation's tree.
+
+        It reads the traceback array ``find_costs`` returns (per cell, the offset that reached it);
+        ``MCP.traceback`` does the same walk but builds a tuple per step, about 5x slower on a
+        2000-cell path.
+        """
+        assert self._trace is not None
+        w = self._costs.shape[1]
+        trace = memoryview(self._trace)  # plain int indexing, no numpy scalar per step
+        steps = self._flat_steps
+        idx = cell[0] * w + cell[1]
+        out = [idx]
+        k = trace[idx]
+        while k >= 0:  # -1 marks the seed (the goal); -2 a cell never reached
+            idx -= steps[k]
+            out.append(idx)
+            k = trace[idx]
+        if k != -1:
+            raise RuntimeError(f"traceback from {cell} left the search tree at flat index {idx}")
+        rows, cols = np.divmod(np.asarray(out, dtype=np.int64), w)
+        return np.column_stack((rows, cols))
 
     def _neighbours(self, start: Tuple[int, int]) -> List[Tuple[Tuple[int, int], float]]:
         h, w = self._costs.shape
@@ -198,9 +226,9 @@ class GoalSearch:
                     and all(self._cum[n] < self._settled_below or n in self._settled_cells for n in cells))
         if not reusable:
             # MCP works on the transposed view: its indices are (col, row)
-            cum_t, _ = self._mcp.find_costs([goal[::-1]], [n[::-1] for n in cells], find_all_ends=True)
-            cum = cum_t.T  # back to (row, col); a view of MCP's array, valid until its next search
-            self._goal, self._cum = goal, cum
+            cum_t, trace_t = self._mcp.find_costs([goal[::-1]], [n[::-1] for n in cells], find_all_ends=True)
+            cum = cum_t.T  # back to (row, col); views of MCP's arrays, valid until its next search
+            self._goal, self._cum, self._trace = goal, cum, trace_t.T.reshape(-1)
             reached = [cum[n] for n in cells if np.isfinite(cum[n])]
             self._settled_below = max(reached) if len(reached) == len(cells) else math.inf
             self._settled_cells = set(cells)
@@ -209,9 +237,7 @@ class GoalSearch:
         k = int(np.argmin(totals))
         if not np.isfinite(totals[k]):
             return None
-        # traceback runs from the seed (the goal) to the neighbour, as (col, row): flip both
-        tail = np.asarray(self._mcp.traceback(nbrs[k][0][::-1]), dtype=np.int64)[::-1, ::-1]
-        return np.vstack((np.asarray([start], dtype=np.int64), tail))
+        return np.vstack((np.asarray([start], dtype=np.int64), self._walk(nbrs[k][0])))
 
 
 def _coarse_corridor(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int],
@@ -318,10 +344,12 @@ def segment_costs(cost_grid: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
     m = 2 * np.abs(d).max(axis=1) + 1  # samples per segment (>= 1)
     starts = np.concatenate(([0], np.cumsum(m)[:-1]))
     seg = np.repeat(np.arange(len(d)), m)
-    u = np.arange(int(m.sum())) - starts[seg]
-    t = u / np.maximum(m - 1, 1)[seg]
-    pts = np.rint(a[seg] + t[:, None] * d[seg]).astype(np.int64)
-    c = cost_grid[pts[:, 0], pts[:, 1]]
+    t = (np.arange(int(m.sum())) - starts[seg]) / np.maximum(m - 1, 1)[seg]
+    # rows and columns apart and one flat gather: about 2.5x faster than (K, 2) points
+    rows = np.rint(a[seg, 0] + t * d[seg, 0])
+    cols = np.rint(a[seg, 1] + t * d[seg, 1])
+    flat = (rows * cost_grid.shape[1] + cols).astype(np.intp)
+    c = np.take(np.ascontiguousarray(cost_grid).reshape(-1), flat)
     # samples are uniform along each line, so their mean is the line's mean cost
     return np.add.reduceat(c, starts) / m * np.hypot(d[:, 0], d[:, 1])
 
@@ -351,12 +379,16 @@ def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray, epsilon: float = 5.0,
     order = np.argsort(lin, kind="stable")
     keep_lin = approx[:, 1].astype(np.int64) * w + approx[:, 0]
     idx = np.unique(np.concatenate(([0, n - 1], order[np.searchsorted(lin[order], keep_lin)])))
-    while True:
-        i, j = idx[:-1], idx[1:]
+    # only the halves of the segments that failed are checked again: a segment that passed stays
+    i, j = idx[:-1], idx[1:]
+    added = []
+    while len(i):
         bad = ((j - i) > 1) & ~(segment_costs(cost_grid, cells[i], cells[j]) <= (cum[j] - cum[i]) * (1 + 1e-9))
-        if not bad.any():
-            break
-        idx = np.union1d(idx, (i[bad] + j[bad]) // 2)
+        i, j = i[bad], j[bad]
+        mid = (i + j) // 2
+        added.append(mid)
+        i, j = np.concatenate((i, mid)), np.concatenate((mid, j))
+    idx = np.union1d(idx, np.concatenate(added))
     # then pull taut: from each kept vertex jump to the farthest of the next ``reach`` vertices
     # whose straight line costs no more than the path between them (all chords in one batch)
     for _ in range(max_rounds):
