@@ -8,6 +8,13 @@ so the plan is the least-cost 8-connected path; it is then shortened by line-of-
 never raise the path's cost (navfn's gradient descent gives the same kind of smooth path), and
 resampled every cell like navfn's output.
 
+Speed (``bench/planner.py``, 384x384 maze corner to corner, about 88 k passable cells): a plan
+after a costmap change is MCP's ``find_costs`` (about 20 ms here, the floor of an exact search
+on this library) plus about 2 ms. :class:`GoalSearch` keeps one MCP per costmap shape and writes
+new costs into the buffer MCP reads, as navfn keeps its arrays while the size is unchanged,
+so MCP's set-up (about 8 ms) is paid once; the traceback walks ``find_costs``' own array; the
+smoothing checks all its segments in batches. The issue's 10 ms target is not reached with MCP.
+
 ``coarse_factor > 1`` (opt-in; the default is the exact search) first plans on a grid
 ``coarse_factor`` times coarser whose blocks are passable only when wholly free, then runs scipy's
 Dijkstra on the fine cells of a corridor around that coarse path, trying ``coarse_factor / 2``
