@@ -23,11 +23,17 @@ def in_place(request, monkeypatch) -> bool:
     return request.param
 
 
-def test_probe_reports_whether_mcp_reads_the_buffer() -> None:
-    # scikit-image 0.25 keeps a view of a Fortran-ordered float64 array; the probe must say so
-    # (and the planner stays correct either way, see the fixture above)
-    planner_mod._IN_PLACE = None
-    assert planner_mod._mcp_reads_costs_in_place() in (True, False)
+def test_probe_agrees_with_what_mcp_does_on_a_real_grid() -> None:
+    """The once-per-process probe says what MCP really does with a kept buffer written later."""
+    from skimage.graph import MCP_Geometric
+
+    planner_mod._IN_PLACE = None  # probe afresh
+    probed = planner_mod._mcp_reads_costs_in_place()
+    buf = np.full((30, 40), 60.0)
+    mcp = MCP_Geometric(buf.T, fully_connected=True)
+    buf[:, 20] = np.inf  # a wall across the whole grid, written after construction
+    cum, _ = mcp.find_costs([(0, 0)])  # (col, row) on the transposed view
+    assert probed == (not np.isfinite(cum[39, 0]))
 
 
 @pytest.mark.parametrize("seed", range(8))
