@@ -30,11 +30,13 @@ from typing import List, Optional, Tuple
 import numpy as np
 from skimage.graph import MCP
 
-from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, Costmap
+from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, Costmap, inflation_cost
 from nimblenav.nav.geometry import Pose2D, shortest_angular_distance
 from nimblenav.nav.params import TrajectoryPlannerParams
 
 STOPPED_VEL = 1e-2  # base_local_planner's rot/trans stopped velocity
+# step cost (cells) of the distance fields where the footprint's sides would not clear (see _step_costs)
+SIDE_BAND_WEIGHT = 4.0
 
 
 @dataclass
@@ -48,6 +50,22 @@ class ControlResult:
     goal_reached: bool = False
     reason: str = ""
     local_plan: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+def _side_band_threshold(costmap: Costmap) -> Optional[int]:
+    """Inflation cost at the footprint's half-width (its largest ``|y|``), or None if no wider than inscribed.
+
+    A cell at least this costly is closer to an obstacle than the robot's sides reach.
+    """
+    fp = costmap.footprint
+    if len(fp) < 3 or not costmap.params.inflation_layer:
+        return None
+    half_width = float(np.max(np.abs(fp[:, 1])))
+    if half_width <= costmap.inscribed_radius:
+        return None
+    cost = int(inflation_cost(np.array([half_width]), costmap.inscribed_radius,
+                              costmap.params.cost_scaling_factor)[0])
+    return cost if 0 < cost < INSCRIBED_INFLATED_OBSTACLE else None
 
 
 def _sign(v: float) -> float:
@@ -74,6 +92,8 @@ class TrajectoryPlanner:
         self.escaping = False
         self.escape_origin: Optional[Pose2D] = None
         self.stuck_left = self.stuck_right = False
+        self.rotating_left = self.rotating_right = False
+        self.prev_xy = (0.0, 0.0)
 
     def set_plan(self, plan: np.ndarray) -> bool:
         """Take a new global plan (N, 3) in the global frame; clears the goal latch (setPlan)."""
@@ -114,29 +134,57 @@ class TrajectoryPlanner:
         end = outside[0] if len(outside) else len(local)
         return local[:max(end, 1)]
 
+    def _reset_oscillation_flags(self, robot: Pose2D) -> None:
+        """Forget the rotation guards once the robot is ``oscillation_reset_dist`` from its last turn."""
+        if math.hypot(robot[0] - self.prev_xy[0], robot[1] - self.prev_xy[1]) > self.params.oscillation_reset_dist:
+            self.rotating_left = self.rotating_right = False
+            self.stuck_left = self.stuck_right = False
+
     # ------------------------------------------------------------------ distance fields
     @staticmethod
-    def _distance_fields(costmap: Costmap, *seed_sets: np.ndarray) -> List[np.ndarray]:
-        """4-connected distances (cells) from each set of seed cells through non-obstacle cells.
+    def _step_costs(costmap: Costmap) -> Tuple[np.ndarray, np.ndarray]:
+        """MCP step costs for the distance fields, and the side band (see below).
 
-        Unreachable = inf. One MCP serves every set (its set-up costs as much as a search on the
-        local window, and the path and goal fields share the grid).
+        MapGrid steps one per cell through cells below INSCRIBED (253, 254 and 255 block). Deliberate
+        difference: costmap_2d's inscribed radius is the *smallest* centre-to-edge distance of the
+        footprint, 0.051 m for the Burger's front, while its sides are 0.115 m out, and navfn's plan
+        runs through cells between the two (it rounds wall tips and corners at about 0.08 m). Such a
+        cell is legal only facing the obstacle; with uniform steps the cheapest rollout ends there, so
+        the robot cuts the tip with its side, gets wedged (no legal forward arc, no legal turn) and
+        backs out and in again until move_base reports oscillation. In this *side band* (cells at
+        least as costly as the inflation cost at the footprint's half-width) a step costs
+        ``SIDE_BAND_WEIGHT``; the fields are unchanged wherever the robot has room.
         """
         c = costmap.costs
-        # INSCRIBED (253), LETHAL (254) and NO_INFORMATION (255) block
         blocked = c >= INSCRIBED_INFLATED_OBSTACLE
+        weights = np.where(blocked, np.inf, 1.0)
+        threshold = _side_band_threshold(costmap)
+        if threshold is None:
+            return weights, np.zeros(c.shape, dtype=bool)
+        band = (c >= threshold) & ~blocked
+        weights[band] = SIDE_BAND_WEIGHT
+        return weights, band
+
+    @staticmethod
+    def _distance_fields(weights: np.ndarray, *seed_sets: np.ndarray) -> List[np.ndarray]:
+        """4-connected distances (cells, weighted by ``weights``) from each set of ``(row, col)`` seeds.
+
+        Unreachable or blocked (``inf`` weight) = inf. One MCP serves every set (its set-up costs as
+        much as a search on the local window, and the path and goal fields share the grid).
+        """
         mcp: Optional[MCP] = None
         out = []
         for seeds in seed_sets:
-            seeds = [tuple(s) for s in seeds if not blocked[s[0], s[1]]]
+            seeds = [tuple(s) for s in seeds if np.isfinite(weights[s[0], s[1]])]
             if not seeds:
-                out.append(np.full(c.shape, np.inf))
+                out.append(np.full(weights.shape, np.inf))
                 continue
             if mcp is None:
-                mcp = MCP(np.where(blocked, np.inf, 1.0), fully_connected=False)
+                mcp = MCP(weights, fully_connected=False)
             cum, _ = mcp.find_costs(seeds)
-            # MCP counts the seed cell's own cost of 1; MapGrid starts seeds at 0
-            out.append(cum - 1.0)
+            # MCP counts the seed cell's own cost; MapGrid starts seeds at 0 (seeds share one weight
+            # but for the fallback of _best_trajectory, where the cheapest stands for all)
+            out.append(cum - min(weights[s] for s in seeds))
         return out
 
     # ------------------------------------------------------------------ main entry
@@ -284,7 +332,13 @@ class TrajectoryPlanner:
             return ControlResult(ok=False, reason="The plan does not cross the local costmap.", local_plan=plan)
         cells = np.unique(np.column_stack((my[inside], mx[inside])), axis=0)
         last = np.nonzero(inside)[0][-1]
-        path_f, goal_f = self._distance_fields(costmap, cells, np.array([[my[last], mx[last]]]))
+        weights, band = self._step_costs(costmap)
+        # plan cells in the side band are no targets (the robot's sides cannot be there), unless
+        # the whole local plan is in it
+        roomy = ~band[cells[:, 0], cells[:, 1]]
+        if roomy.any():
+            cells = cells[roomy]
+        path_f, goal_f = self._distance_fields(weights, cells, np.array([[my[last], mx[last]]]))
 
         if self.escaping and self.escape_origin is not None:
             moved = math.hypot(robot[0] - self.escape_origin[0], robot[1] - self.escape_origin[1])
@@ -293,21 +347,22 @@ class TrajectoryPlanner:
                 self.escaping = False
 
         best_cost, best = -1.0, None
+        max_vx = min(p.max_vel_x, dist_goal / p.sim_time)
+        if p.dwa:
+            max_vx = max(min(max_vx, vx + p.acc_lim_x * p.sim_period), p.min_vel_x)
+            min_vx = max(p.min_vel_x, vx - p.acc_lim_x * p.sim_period)
+            max_vth = min(p.max_vel_theta, vth + p.acc_lim_theta * p.sim_period)
+            min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * p.sim_period)
+        else:
+            max_vx = max(min(max_vx, vx + p.acc_lim_x * p.sim_time), p.min_vel_x)
+            min_vx = max(p.min_vel_x, vx - p.acc_lim_x * p.sim_time)
+            max_vth = min(p.max_vel_theta, vth + p.acc_lim_theta * p.sim_time)
+            min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * p.sim_time)
+        min_vx = min(min_vx, max_vx)
+        vx_s = np.linspace(min_vx, max_vx, p.vx_samples) if p.vx_samples > 1 else np.array([min_vx])
+        vth_s = np.linspace(min_vth, max_vth, p.vtheta_samples) if p.vtheta_samples > 1 else np.array([min_vth])
+        # while escaping TrajectoryPlanner tries no forward motion, only the rotations
         if not self.escaping:
-            max_vx = min(p.max_vel_x, dist_goal / p.sim_time)
-            if p.dwa:
-                max_vx = max(min(max_vx, vx + p.acc_lim_x * p.sim_period), p.min_vel_x)
-                min_vx = max(p.min_vel_x, vx - p.acc_lim_x * p.sim_period)
-                max_vth = min(p.max_vel_theta, vth + p.acc_lim_theta * p.sim_period)
-                min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * p.sim_period)
-            else:
-                max_vx = max(min(max_vx, vx + p.acc_lim_x * p.sim_time), p.min_vel_x)
-                min_vx = max(p.min_vel_x, vx - p.acc_lim_x * p.sim_time)
-                max_vth = min(p.max_vel_theta, vth + p.acc_lim_theta * p.sim_time)
-                min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * p.sim_time)
-            min_vx = min(min_vx, max_vx)
-            vx_s = np.linspace(min_vx, max_vx, p.vx_samples) if p.vx_samples > 1 else np.array([min_vx])
-            vth_s = np.linspace(min_vth, max_vth, p.vtheta_samples) if p.vtheta_samples > 1 else np.array([min_vth])
             # the straight rollout first, then the turning ones, for every speed (createTrajectories order)
             vxs = np.repeat(vx_s, len(vth_s) + 1)
             vths = np.tile(np.concatenate(([0.0], vth_s)), len(vx_s))
@@ -319,48 +374,62 @@ class TrajectoryPlanner:
                 i = legal[np.argmin(costs[legal])]
                 best_cost, best = float(costs[i]), (float(vxs[i]), float(vths[i]), trajs[i])
 
-            # in-place rotations, preferring the one that ends facing the goal (heading_lookahead)
-            dvth = (max_vth - min_vth) / max(1, p.vtheta_samples - 1)
-            rot = np.array([min_vth + i * dvth for i in range(p.vtheta_samples)])
-            rot_lim = np.where(rot > 0, np.maximum(rot, p.min_in_place_vel_theta),
-                               np.minimum(rot, -p.min_in_place_vel_theta))
-            rtrajs = self._rollout(robot, np.zeros(len(rot)), rot_lim)
-            rcosts = self._score(costmap, rtrajs, path_f, goal_f)
-            heading_dist = math.inf
-            for i in range(len(rot)):
-                if rcosts[i] < 0 or not (rot[i] > dvth or rot[i] < -dvth):
-                    continue
-                if not (best is None or rcosts[i] <= best_cost):
-                    continue
-                ex, ey, eth = rtrajs[i, -1]
-                cell = costmap.world_to_map(ex + p.heading_lookahead * math.cos(eth),
-                                            ey + p.heading_lookahead * math.sin(eth))
-                if cell is None:
-                    continue
-                ahead = goal_f[cell[1], cell[0]]
-                allowed = (rot[i] < 0 and not self.stuck_left) or (rot[i] > 0 and not self.stuck_right)
-                if ahead < heading_dist and allowed:
-                    heading_dist = ahead
-                    best_cost, best = float(rcosts[i]), (0.0, float(rot_lim[i]), rtrajs[i])
-            if best is not None:
-                if best[0] > 0:
-                    self.stuck_left = self.stuck_right = False
-                elif best[1] < 0:
-                    self.stuck_right = True
+        # in-place rotations, preferring the one that ends facing the goal (heading_lookahead)
+        dvth = (max_vth - min_vth) / max(1, p.vtheta_samples - 1)
+        rot = np.array([min_vth + i * dvth for i in range(p.vtheta_samples)])
+        rot_lim = np.where(rot > 0, np.maximum(rot, p.min_in_place_vel_theta),
+                           np.minimum(rot, -p.min_in_place_vel_theta))
+        rtrajs = self._rollout(robot, np.zeros(len(rot)), rot_lim)
+        rcosts = self._score(costmap, rtrajs, path_f, goal_f)
+        heading_dist = math.inf
+        for i in range(len(rot)):
+            if rcosts[i] < 0 or not (rot[i] > dvth or rot[i] < -dvth):
+                continue
+            if not (best is None or rcosts[i] <= best_cost):
+                continue
+            ex, ey, eth = rtrajs[i, -1]
+            cell = costmap.world_to_map(ex + p.heading_lookahead * math.cos(eth),
+                                        ey + p.heading_lookahead * math.sin(eth))
+            if cell is None:
+                continue
+            ahead = goal_f[cell[1], cell[0]]
+            allowed = (rot[i] < 0 and not self.stuck_left) or (rot[i] > 0 and not self.stuck_right)
+            if ahead < heading_dist and allowed:
+                heading_dist = ahead
+                best_cost, best = float(rcosts[i]), (0.0, float(rot_lim[i]), rtrajs[i])
+        if best is not None:
+            # TrajectoryPlanner's guard against rotating back and forth in place: a second rotation
+            # the same way in a row forbids the other way until the robot has moved away
+            if not best[0] > 0:
+                if best[1] < 0:
+                    self.stuck_right = self.stuck_right or self.rotating_right
+                    self.rotating_right = True
                 elif best[1] > 0:
-                    self.stuck_left = True
-                return ControlResult(ok=True, vx=best[0], vth=best[1], trajectory=best[2], local_plan=plan)
+                    self.stuck_left = self.stuck_left or self.rotating_left
+                    self.rotating_left = True
+                self.prev_xy = (robot[0], robot[1])
+            self._reset_oscillation_flags(robot)
+            return ControlResult(ok=True, vx=best[0], vth=best[1], trajectory=best[2], local_plan=plan)
 
-        # nothing legal: back up slowly. Deliberate difference: TrajectoryPlanner backs up even when
-        # the footprint would hit something (it turns cost -1 into 1); here an illegal escape is no
-        # valid control, so the robot never drives into an obstacle and move_base's
-        # controller_patience / recovery path takes over.
+        # nothing legal: back up slowly, as TrajectoryPlanner does. Deliberate difference: it backs up
+        # even when the footprint would hit something (it turns cost -1 into 1); here the backward
+        # rollout must be legal for the next two control periods (each cycle checks again, and the
+        # Burger stops from escape_vel well within one), so the robot never drives into an obstacle
+        # and, when even that is illegal, move_base's controller_patience / recovery path takes over.
         btraj = self._rollout(robot, np.array([p.escape_vel]), np.array([0.0]))
         bcost = self._score(costmap, btraj, path_f, goal_f)[0]
+        self._reset_oscillation_flags(robot)
+        if bcost == -2.0:
+            # no escape mode without a reachable goal (TrajectoryPlanner), and no valid control
+            return ControlResult(ok=False, reason="No valid trajectory: the local goal is unreachable.",
+                                 local_plan=plan)
+        if bcost < 0:
+            n = btraj.shape[1]
+            k = min(n, int(math.ceil(2.0 * p.sim_period / (p.sim_time / n))) + 1)
+            if (costmap.footprint_cells_cost(btraj[0, :k]) < 0).any():
+                return ControlResult(ok=False, reason="No valid trajectory: every motion would collide.",
+                                     local_plan=plan)
         if not self.escaping:
             self.escaping = True
             self.escape_origin = robot
-        if bcost < 0:
-            why = "the local goal is unreachable" if bcost == -2.0 else "every motion would collide"
-            return ControlResult(ok=False, reason=f"No valid trajectory: {why}.", local_plan=plan)
         return ControlResult(ok=True, vx=p.escape_vel, vth=0.0, trajectory=btraj[0], local_plan=plan)
