@@ -52,6 +52,9 @@ def navfn_lut(allow_unknown: bool = True) -> np.ndarray:
     return lut
 
 
+_LUTS = {flag: navfn_lut(flag).reshape(1, 256) for flag in (False, True)}  # built once: cv2.LUT's table
+
+
 def navfn_cost_grid(costs: np.ndarray, allow_unknown: bool = True, out: Optional[np.ndarray] = None) -> np.ndarray:
     """navfn's per-cell traversal cost (float, ``inf`` = impassable) from costmap values.
 
@@ -71,7 +74,7 @@ def navfn_cost_grid(costs: np.ndarray, allow_unknown: bool = True, out: Optional
     elif out.shape != c.shape or out.dtype != np.float64 or not out.flags.c_contiguous:
         raise ValueError(f"out must be C-contiguous float64 of shape {c.shape}, got {out.dtype} {out.shape}")
     if c.size:
-        res = cv2.LUT(c, navfn_lut(allow_unknown).reshape(1, 256), dst=out)
+        res = cv2.LUT(c, _LUTS[bool(allow_unknown)], dst=out)
         if res is not out:  # OpenCV allocated anew (it should not for a matching dst): keep the contract
             out[...] = res
     return out
