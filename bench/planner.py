@@ -10,6 +10,8 @@ smoothing), median wall (and CPU) time of ``--runs``:
   the maze costmap and a copy with one off-path cell's cost raised), planner kept as move_base
   keeps it: the navfn costs are rewritten into the kept search and the propagation runs from
   scratch; navfn likewise keeps its arrays while the costmap's size is unchanged;
+* search alone: ``GoalSearch.plan`` on new costs (MCP's ``find_costs`` and the traceback), the
+  floor under the cold figure: what follows (smoothing, poses) is the rest;
 * new planner (exact): a fresh ``NavfnPlanner`` per plan, which also pays for scikit-image's MCP
   set-up (its edge tables for the whole grid);
 * warm (exact): the same planner again on the unchanged costmap and goal (``make_plan`` service
@@ -33,7 +35,7 @@ import numpy as np
 
 from nimblenav.nav.costmap import Costmap
 from nimblenav.nav.params import CostmapParams
-from nimblenav.nav.planner import NavfnPlanner
+from nimblenav.nav.planner import GoalSearch, NavfnPlanner, navfn_cost_grid
 
 BURGER = [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
 
@@ -137,11 +139,16 @@ def main() -> None:
             assert res.ok, res.reason
 
         ms_cold = median_ms(after_change, runs)
+        # the exact search alone (MCP's find_costs and the traceback walk): the floor under "cold"
+        search = GoalSearch(navfn_cost_grid(cm.costs))
+        cells = [cm.world_to_map(*p[:2])[::-1] for p in (start, goal)]
+        ms_search = median_ms(lambda q=search, c=cells: (q.set_costs(), q.plan(c[0], c[1])), runs)
         ms_new = median_ms(lambda cm=cm, s=start, g=goal: NavfnPlanner().make_plan(cm, s, g), runs)
         ms_warm = median_ms(lambda cm=cm, s=start, g=goal, p=warm: p.make_plan(cm, s, g), runs)
         ms_fast = median_ms(lambda cm=cm, s=start, g=goal: NavfnPlanner(coarse_factor=4).make_plan(cm, s, g), runs)
         results[size] = ms_cold[0]
-        print(f"{size}x{size}: exact (default) cold {ms_cold[0]:.1f} ms (cpu {ms_cold[1]:.1f}), "
+        print(f"{size}x{size}: exact (default) cold {ms_cold[0]:.1f} ms (cpu {ms_cold[1]:.1f}; search alone "
+              f"{ms_search[0]:.1f} ms, cpu {ms_search[1]:.1f}), "
               f"new planner {ms_new[0]:.1f} ms (cpu {ms_new[1]:.1f}), warm {ms_warm[0]:.1f} ms "
               f"(cpu {ms_warm[1]:.1f}), path {ref_length:.2f} m, {len(ref.poses)} poses; "
               f"coarse-to-fine (opt-in) {ms_fast[0]:.1f} ms (cpu {ms_fast[1]:.1f}), path {length:.2f} m")
