@@ -30,7 +30,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 from skimage.graph import MCP
 
-from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, Costmap, inflation_cost
+from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION, Costmap, inflation_cost
 from nimblenav.nav.geometry import Pose2D, shortest_angular_distance
 from nimblenav.nav.params import TrajectoryPlannerParams
 
@@ -50,6 +50,77 @@ class ControlResult:
     goal_reached: bool = False
     reason: str = ""
     local_plan: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+def _outline_points(footprint: np.ndarray, resolution: float) -> np.ndarray:
+    """Points around the polygon, consecutive ones (cyclically) at most 0.99 cells apart."""
+    spacing = 0.99 * resolution
+    pts = []
+    for i in range(len(footprint)):
+        a, b = footprint[i], footprint[(i + 1) % len(footprint)]
+        n = max(1, int(math.ceil(math.hypot(*(b - a)) / spacing)))
+        pts.append(a + (np.arange(n)[:, None] / n) * (b - a))
+    return np.vstack(pts)
+
+
+_OUTLINE_CACHE: dict = {}
+
+
+def footprint_cost(costmap: Costmap, poses: np.ndarray) -> np.ndarray:
+    """CostmapModel::footprintCost at each of (N, 3) poses: -1 where illegal, else the worst cost.
+
+    A polygon footprint is illegal when its outline crosses a lethal or unknown cell, or its centre
+    is off the map; a legal one scores the worst cell under its outline or centre (a footprint of
+    fewer than 3 points is a circle: ``Costmap.footprint_cells_cost``).
+
+    The outline's cells are found exactly (a supercover of its edges), not by sampling: points
+    along the edges at most one cell apart, and where two consecutive points lie in diagonal
+    neighbours, the one corner cell the segment between them crosses. Sampling alone (as
+    ``Costmap.footprint_cells_cost`` does, every half cell) misses a cell the outline only clips
+    at a corner, which at the tip of a one-cell-thick wall let the padded footprint over a lethal
+    cell and, a centimetre later, made the same motion illegal, wedging the robot.
+    """
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    fp = np.asarray(costmap.footprint, dtype=float)
+    if len(fp) < 3:
+        return costmap.footprint_cells_cost(poses)
+    key = (fp.tobytes(), costmap.resolution)
+    outline = _OUTLINE_CACHE.get(key)
+    if outline is None:
+        outline = _OUTLINE_CACHE.setdefault(key, _outline_points(fp, costmap.resolution))
+    inv = 1.0 / costmap.resolution
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    # cell coordinates of the outline points, (N, M), +1 for a grid padded with unknown cells
+    fx = (poses[:, 0:1] - costmap.origin[0] + c * outline[None, :, 0] - s * outline[None, :, 1]) * inv + 1.0
+    fy = (poses[:, 1:2] - costmap.origin[1] + s * outline[None, :, 0] + c * outline[None, :, 1]) * inv + 1.0
+    ix, iy = np.floor(fx), np.floor(fy)
+    nfx, nfy = np.roll(fx, -1, axis=1), np.roll(fy, -1, axis=1)
+    nix, niy = np.roll(ix, -1, axis=1), np.roll(iy, -1, axis=1)
+    # diagonal step: the segment crosses the column boundary at x = max(ix, nix); below the row
+    # boundary there it passes through (nix, iy), above it through (ix, niy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (np.maximum(ix, nix) - fx) / (nfx - fx)
+        y_cross = fy + t * (nfy - fy)
+    x_first = np.floor(y_cross) == iy
+    diag = (ix != nix) & (iy != niy)
+    kx = np.where(diag & ~x_first, ix, nix)
+    ky = np.where(diag & x_first, iy, niy)
+    grid = np.pad(costmap.costs, 1, constant_values=NO_INFORMATION)
+    h2, w2 = grid.shape
+    flat = grid.ravel()
+
+    def gather(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
+        # off the padded grid reads as its border (unknown), so clipping is exact
+        idx = np.clip(gy, 0, h2 - 1).astype(np.intp) * w2 + np.clip(gx, 0, w2 - 1).astype(np.intp)
+        return flat.take(idx)
+
+    worst = np.maximum(gather(ix, iy).max(axis=1), gather(kx, ky).max(axis=1))
+    cx = (poses[:, 0] - costmap.origin[0]) * inv
+    cy = (poses[:, 1] - costmap.origin[1]) * inv
+    inside = (cx >= 0) & (cx < costmap.width) & (cy >= 0) & (cy < costmap.height)
+    centre = gather(np.floor(cx) + 1.0, np.floor(cy) + 1.0)
+    bad = (worst >= LETHAL_OBSTACLE) | ~inside
+    return np.where(bad, -1, np.maximum(worst, centre).astype(np.int32)).astype(np.int32)
 
 
 def _side_band_threshold(costmap: Costmap) -> Optional[int]:
@@ -237,7 +308,7 @@ class TrajectoryPlanner:
         nvx = _sign(vx) * max(0.0, abs(vx) - p.acc_lim_x * p.sim_period)
         nvth = _sign(vth) * max(0.0, abs(vth) - p.acc_lim_theta * p.sim_period)
         traj = self._rollout(robot, np.array([nvx]), np.array([nvth]))[0]
-        if (costmap.footprint_cells_cost(traj) < 0).any():
+        if (footprint_cost(costmap, traj) < 0).any():
             return ControlResult(ok=False, reason="Cannot stop safely.", local_plan=plan)
         return ControlResult(ok=True, vx=nvx, vth=nvth, trajectory=traj, local_plan=plan)
 
@@ -254,7 +325,7 @@ class TrajectoryPlanner:
         v = _sign(v) * min(max(abs(v), min_acc), max_acc)
         v = _sign(v) * min(math.sqrt(2 * p.acc_lim_theta * abs(ang)), abs(v))
         traj = self._rollout(robot, np.array([0.0]), np.array([v]))[0]
-        if (costmap.footprint_cells_cost(traj) < 0).any():
+        if (footprint_cost(costmap, traj) < 0).any():
             return ControlResult(ok=False, reason="Cannot rotate to the goal orientation in place.", local_plan=plan)
         return ControlResult(ok=True, vx=0.0, vth=v, trajectory=traj, local_plan=plan)
 
@@ -282,7 +353,7 @@ class TrajectoryPlanner:
         p = self.params
         k, n, _ = trajs.shape
         flat = trajs.reshape(-1, 3)
-        fp = costmap.footprint_cells_cost(flat).reshape(k, n)
+        fp = footprint_cost(costmap, flat).reshape(k, n)
         mx, my, inside = costmap.world_to_cells(flat[:, :2])
         inside = inside.reshape(k, n)
         mxc = np.clip(mx, 0, costmap.width - 1).reshape(k, n)
@@ -319,7 +390,7 @@ class TrajectoryPlanner:
             sel = short[times == t]
             trajs = self._rollout(robot, vxs[sel], vths[sel], sim_time=float(t))
             k, n, _ = trajs.shape
-            bad = (costmap.footprint_cells_cost(trajs.reshape(-1, 3)).reshape(k, n) < 0).any(axis=1)
+            bad = (footprint_cost(costmap, trajs.reshape(-1, 3)).reshape(k, n) < 0).any(axis=1)
             out[sel[bad]] = -1.0
         return out if (out >= 0).any() else costs
 
@@ -426,7 +497,7 @@ class TrajectoryPlanner:
         if bcost < 0:
             n = btraj.shape[1]
             k = min(n, int(math.ceil(2.0 * p.sim_period / (p.sim_time / n))) + 1)
-            if (costmap.footprint_cells_cost(btraj[0, :k]) < 0).any():
+            if (footprint_cost(costmap, btraj[0, :k]) < 0).any():
                 return ControlResult(ok=False, reason="No valid trajectory: every motion would collide.",
                                      local_plan=plan)
         if not self.escaping:
