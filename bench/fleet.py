@@ -30,6 +30,8 @@ import numpy as np
 from nimblenav.mapping.map_files import write_map
 
 HZ = os.sysconf("SC_CLK_TCK")
+#: Command-line needles of the nodes whose CPU is reported separately (simulator: the whole fleet's).
+NODE_KINDS = ("move_base", "fake_localization", "simulator")
 
 
 def room(n: int) -> Tuple[np.ndarray, List[Tuple[float, float, float]], List[Tuple[float, float, float]]]:
@@ -44,7 +46,7 @@ def room(n: int) -> Tuple[np.ndarray, List[Tuple[float, float, float]], List[Tup
     return occ, starts, goals
 
 
-def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: float) -> str:
+def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: float, gt_rate: float = 10.0) -> str:
     robots = "\n".join(f"        - {{name: turtle_{i}, x: {x}, y: {y}, yaw: {yaw}}}"
                        for i, (x, y, yaw) in enumerate(starts))
     groups = "\n".join(f"""  <group ns="turtle_{i}">
@@ -63,6 +65,7 @@ def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: flo
 {robots}
       publish_static_frames: true
       real_time_factor: {rtf}
+      ground_truth_rate: {gt_rate}
     </rosparam>
   </node>
 {groups}
@@ -106,7 +109,7 @@ def cpu_seconds(pids: List[int], needle: str) -> float:
     return total
 
 
-def worker(n: int, duration: float, rtf: float) -> Dict[str, float]:
+def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: float = 10.0) -> Dict[str, float]:
     """One fleet size in its own master; returns the measured figures."""
     with socket.socket() as s:
         s.bind(("localhost", 0))
@@ -117,7 +120,7 @@ def worker(n: int, duration: float, rtf: float) -> Dict[str, float]:
     _, map_yaml = write_map(os.path.join(tmp, "room"), occ, 0.05)
     launch = os.path.join(tmp, "fleet.launch")
     with open(launch, "w") as f:
-        f.write(launch_xml(map_yaml, starts, rtf))
+        f.write(launch_xml(map_yaml, starts, rtf, gt_rate))
     log = open(os.path.join(tmp, "roslaunch.log"), "w")  # noqa: SIM115 (closed in finally)
     proc = subprocess.Popen(["roslaunch", "-p", str(port), launch], stdout=log, stderr=subprocess.STDOUT,
                             start_new_session=True)
@@ -167,16 +170,17 @@ def worker(n: int, duration: float, rtf: float) -> Dict[str, float]:
         for i in range(n):
             rospy.Subscriber(f"/turtle_{i}/base_pose_ground_truth", Odometry, on_gt, callback_args=i, queue_size=5)
         pids = descendants(proc.pid)
-        cpu0 = cpu_seconds(pids, "move_base") + cpu_seconds(pids, "fake_localization")
+        kinds0 = {k: cpu_seconds(pids, k) for k in NODE_KINDS}
         all0 = cpu_seconds(pids, "")
         sim0, wall0 = rospy.get_time(), time.monotonic()
         legs = [0] * n
         reached = aborted = 0
-        for i in range(n):
-            send(i, goals[i])
+        if not idle:
+            for i in range(n):
+                send(i, goals[i])
         while time.monotonic() - wall0 < duration:
             time.sleep(0.2)
-            for i, c in enumerate(clients):
+            for i, c in enumerate(clients if not idle else []):
                 state = c.get_state()
                 if state in (GoalStatus.SUCCEEDED, GoalStatus.ABORTED):
                     reached += state == GoalStatus.SUCCEEDED
@@ -185,12 +189,18 @@ def worker(n: int, duration: float, rtf: float) -> Dict[str, float]:
                     send(i, goals[i] if legs[i] % 2 == 0 else starts[i])
         sim1, wall1 = rospy.get_time(), time.monotonic()
         pids = descendants(proc.pid)
-        cpu1 = cpu_seconds(pids, "move_base") + cpu_seconds(pids, "fake_localization")
+        kinds1 = {k: cpu_seconds(pids, k) for k in NODE_KINDS}
         all1 = cpu_seconds(pids, "")
         wall = wall1 - wall0
-        return {"n": n, "rtf": (sim1 - sim0) / wall, "cpu_per_robot_pct": 100.0 * (cpu1 - cpu0) / wall / n,
+        kind_pct = {k: 100.0 * (kinds1[k] - kinds0[k]) / wall for k in NODE_KINDS}
+        sim_s = sim1 - sim0
+        return {"n": n, "rtf": sim_s / wall,
+                "cpu_per_robot_pct": (kind_pct["move_base"] + kind_pct["fake_localization"]) / n,
+                "move_base_pct": kind_pct["move_base"] / n, "fake_localization_pct": kind_pct["fake_localization"] / n,
+                "simulator_pct": kind_pct["simulator"],
                 "cpu_total_pct": 100.0 * (all1 - all0) / wall, "reached": reached, "aborted": aborted,
-                "sim_s": sim1 - sim0, "driven_m": float(np.mean(driven))}
+                "sim_s": sim_s, "driven_m": float(np.mean(driven)),
+                "speed": float(np.mean(driven)) / sim_s if sim_s > 0 else float("nan")}
     finally:
         log.close()
         os.killpg(proc.pid, signal.SIGINT)
@@ -205,15 +215,22 @@ def main() -> None:
     ap.add_argument("--robots", type=int, nargs="+", default=[2, 4, 8])
     ap.add_argument("--duration", type=float, default=60.0, help="wall seconds measured per fleet size")
     ap.add_argument("--rtf", type=float, default=1.0, help="the simulator's target real-time factor")
+    ap.add_argument("--ground-truth-rate", type=float, default=10.0,
+                    help="the simulator's ~ground_truth_rate (Hz): Stage's 10 Hz, as the real Stage + "
+                         "fake_localization stack runs; each message becomes one map -> odom tf for every listener")
+    ap.add_argument("--idle", action="store_true",
+                    help="send no goals: the cost of sensing, costmaps and tf alone (a profiling baseline)")
     ap.add_argument("--worker", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        print(json.dumps(worker(args.worker, args.duration, args.rtf)), flush=True)
+        print(json.dumps(worker(args.worker, args.duration, args.rtf, args.idle, args.ground_truth_rate)), flush=True)
         return
     results = {}
     for n in args.robots:
-        out = subprocess.run([sys.executable, __file__, "--worker", str(n), "--duration", str(args.duration),
-                              "--rtf", str(args.rtf)], capture_output=True, text=True, timeout=600, check=False)
+        cmd = [sys.executable, __file__, "--worker", str(n), "--duration", str(args.duration), "--rtf", str(args.rtf),
+               "--ground-truth-rate", str(args.ground_truth_rate)]
+        out = subprocess.run(cmd + (["--idle"] if args.idle else []), capture_output=True, text=True, timeout=600,
+                             check=False)
         lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
         if not lines:
             print(f"{n} robots: failed\n{out.stderr[-2000:]}")
@@ -222,7 +239,10 @@ def main() -> None:
         results[n] = r
         print(f"{n} robots: rtf {r['rtf']:.2f} (target {args.rtf}), cpu per robot {r['cpu_per_robot_pct']:.0f} % "
               f"of a core, all nodes {r['cpu_total_pct']:.0f} %, goals reached {r['reached']}, aborted "
-              f"{r['aborted']} in {r['sim_s']:.0f} sim s, {r['driven_m']:.1f} m driven per robot")
+              f"{r['aborted']} in {r['sim_s']:.0f} sim s, {r['driven_m']:.1f} m driven per robot "
+              f"({r['speed']:.3f} m/s mean)")
+        print(f"  cpu: move_base {r['move_base_pct']:.1f} % + fake_localization {r['fake_localization_pct']:.1f} % "
+              f"per robot, simulator {r['simulator_pct']:.0f} %")
     last = results[max(results)] if results else {"cpu_per_robot_pct": float("nan")}
     rtfs = " ".join(f"rtf_{n}={results[n]['rtf']:.2f}" if n in results else f"rtf_{n}=nan" for n in args.robots)
     print(f"fleet: {rtfs} cpu_per_robot_pct={last['cpu_per_robot_pct']:.0f}")
