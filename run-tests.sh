@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # NimbleNav's whole test suite, set-up included: ./run-tests.sh
-# ruff + vermin (Python 3.8 compatibility), pytest unit tests, then every rostest suite through
+# ruff + vermin (Python 3.8 compatibility), pytest unit tests (and the ROS-free ones again under
+# Python 3.8 where an interpreter is found: check-py38.sh), then every rostest suite through
 # catkin_make run_tests / catkin_test_results. Exits non-zero on any failure or on zero tests.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -13,7 +14,7 @@ step "ruff"
 ruff check .
 
 step "vermin (Python 3.8 compatibility)"
-vermin -q -t=3.8- --no-tips --violations --eval-annotations --exclude-regex '^\.(ws|venv)/' \
+vermin -q -t=3.8- --no-tips --violations --eval-annotations --exclude-regex '^\.(ws|venv|venv38)/' \
   nimblenav scripts test bench
 
 step "pytest"
@@ -24,6 +25,9 @@ if [ "$rc" -ne 0 ]; then
   [ "$rc" -eq 5 ] && echo "pytest collected no tests: that is a failure here"
   exit 1
 fi
+
+step "pytest under Python 3.8 (ROS-free modules)"
+"$ROOT/check-py38.sh"
 
 step "rostest (catkin_make run_tests)"
 WS="${NIMBLENAV_WS:-$ROOT/.ws}"

@@ -91,7 +91,7 @@ for entry in "$PKG"/* "$PKG"/.[!.]*; do
 done
 for entry in "$ROOT"/* "$ROOT"/.[!.]*; do
   name="$(basename "$entry")"
-  case "$name" in .ws|.venv|.git|out|'.[!.]*'|'*') continue ;; esac
+  case "$name" in .ws|.venv|.venv38|.git|out|'.[!.]*'|'*') continue ;; esac
   [ -e "$entry" ] && ln -sfn "$entry" "$PKG/$name"
 done
 [ "$PLATFORM" = noetic-focal ] && set +u && . /opt/ros/noetic/setup.bash && set -u
