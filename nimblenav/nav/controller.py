@@ -66,7 +66,7 @@ def _outline_points(footprint: np.ndarray, resolution: float) -> np.ndarray:
 _OUTLINE_CACHE: dict = {}
 
 
-def footprint_cost(costmap: Costmap, poses: np.ndarray) -> np.ndarray:
+def footprint_cost(costmap: Costmap, poses: np.ndarray, footprint: Optional[np.ndarray] = None) -> np.ndarray:
     """CostmapModel::footprintCost at each of (N, 3) poses: -1 where illegal, else the worst cost.
 
     A polygon footprint is illegal when its outline crosses a lethal or unknown cell, or its centre
@@ -79,9 +79,10 @@ def footprint_cost(costmap: Costmap, poses: np.ndarray) -> np.ndarray:
     ``Costmap.footprint_cells_cost`` does, every half cell) misses a cell the outline only clips
     at a corner, which at the tip of a one-cell-thick wall let the padded footprint over a lethal
     cell and, a centimetre later, made the same motion illegal, wedging the robot.
+    ``footprint`` replaces the costmap's (padded) polygon, e.g. by the unpadded body.
     """
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
-    fp = np.asarray(costmap.footprint, dtype=float)
+    fp = np.asarray(costmap.footprint if footprint is None else footprint, dtype=float)
     if len(fp) < 3:
         return costmap.footprint_cells_cost(poses)
     key = (fp.tobytes(), costmap.resolution)
@@ -123,6 +124,17 @@ def footprint_cost(costmap: Costmap, poses: np.ndarray) -> np.ndarray:
     return np.where(bad, -1, np.maximum(worst, centre).astype(np.int32)).astype(np.int32)
 
 
+def _body(costmap: Costmap) -> np.ndarray:
+    """The footprint without ``footprint_padding`` (costmap_2d's padFootprint undone)."""
+    fp = np.asarray(costmap.footprint, dtype=float)
+    return fp - np.sign(fp) * float(getattr(costmap.params, "footprint_padding", 0.0))
+
+
+def _from(trajs: np.ndarray, skip: int) -> np.ndarray:
+    """(K, N, 3) rollouts without their first ``skip`` poses (always keeping the last)."""
+    return trajs[:, min(skip, trajs.shape[1] - 1):]
+
+
 def _side_band_threshold(costmap: Costmap) -> Optional[int]:
     """Inflation cost at the footprint's half-width (its largest ``|y|``), or None if no wider than inscribed.
 
@@ -131,7 +143,8 @@ def _side_band_threshold(costmap: Costmap) -> Optional[int]:
     fp = costmap.footprint
     if len(fp) < 3 or not costmap.params.inflation_layer:
         return None
-    half_width = float(np.max(np.abs(fp[:, 1])))
+    # a cell's edge is half a cell nearer than its centre, from which costmap_2d measures
+    half_width = float(np.max(np.abs(fp[:, 1]))) + 0.5 * costmap.resolution
     if half_width <= costmap.inscribed_radius:
         return None
     cost = int(inflation_cost(np.array([half_width]), costmap.inscribed_radius,
@@ -165,6 +178,7 @@ class TrajectoryPlanner:
         self.stuck_left = self.stuck_right = False
         self.rotating_left = self.rotating_right = False
         self.prev_xy = (0.0, 0.0)
+        self._check_fp: Optional[np.ndarray] = None  # footprint the rollouts are checked with (None: padded)
 
     def set_plan(self, plan: np.ndarray) -> bool:
         """Take a new global plan (N, 3) in the global frame; clears the goal latch (setPlan)."""
@@ -353,7 +367,7 @@ class TrajectoryPlanner:
         p = self.params
         k, n, _ = trajs.shape
         flat = trajs.reshape(-1, 3)
-        fp = footprint_cost(costmap, flat).reshape(k, n)
+        fp = footprint_cost(costmap, flat, self._check_fp).reshape(k, n)
         mx, my, inside = costmap.world_to_cells(flat[:, :2])
         inside = inside.reshape(k, n)
         mxc = np.clip(mx, 0, costmap.width - 1).reshape(k, n)
@@ -371,7 +385,7 @@ class TrajectoryPlanner:
         return np.where(illegal, -1.0, cost)
 
     def _reject_dead_ends(self, costmap: Costmap, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray,
-                          costs: np.ndarray) -> np.ndarray:
+                          costs: np.ndarray, skip: int = 0) -> np.ndarray:
         """Drop slow forward rollouts whose arc, continued to ``heading_lookahead`` metres, collides.
 
         Deliberate difference from TrajectoryPlanner: at ``min_vel_x`` a 1.5 s rollout covers a few
@@ -389,8 +403,9 @@ class TrajectoryPlanner:
         for t in np.unique(times):
             sel = short[times == t]
             trajs = self._rollout(robot, vxs[sel], vths[sel], sim_time=float(t))
+            trajs = _from(trajs, skip)
             k, n, _ = trajs.shape
-            bad = (footprint_cost(costmap, trajs.reshape(-1, 3)).reshape(k, n) < 0).any(axis=1)
+            bad = (footprint_cost(costmap, trajs.reshape(-1, 3), self._check_fp).reshape(k, n) < 0).any(axis=1)
             out[sel[bad]] = -1.0
         return out if (out >= 0).any() else costs
 
@@ -417,6 +432,17 @@ class TrajectoryPlanner:
             if moved > p.escape_reset_dist or turned > p.escape_reset_theta:
                 self.escaping = False
 
+        # Deliberate difference: where the padded footprint already touches a lethal cell (a graze
+        # of a millimetre between two rollout samples, or an obstacle that just appeared) every
+        # rollout starting here is illegal, and TrajectoryPlanner backs up blindly. Here the
+        # rollouts are then checked with the unpadded body (the padding is the margin being used up),
+        # and if even the body touches, from their second pose on: a motion that frees the robot is
+        # legal, one that goes deeper is not.
+        self._check_fp = None
+        skip = 0
+        if footprint_cost(costmap, np.array([robot]))[0] < 0:
+            self._check_fp = _body(costmap)
+            skip = 1 if footprint_cost(costmap, np.array([robot]), self._check_fp)[0] < 0 else 0
         best_cost, best = -1.0, None
         max_vx = min(p.max_vel_x, dist_goal / p.sim_time)
         if p.dwa:
@@ -438,8 +464,8 @@ class TrajectoryPlanner:
             vxs = np.repeat(vx_s, len(vth_s) + 1)
             vths = np.tile(np.concatenate(([0.0], vth_s)), len(vx_s))
             trajs = self._rollout(robot, vxs, vths)
-            costs = self._score(costmap, trajs, path_f, goal_f)
-            costs = self._reject_dead_ends(costmap, robot, vxs, vths, costs)
+            costs = self._score(costmap, _from(trajs, skip), path_f, goal_f)
+            costs = self._reject_dead_ends(costmap, robot, vxs, vths, costs, skip)
             legal = np.nonzero(costs >= 0)[0]
             if len(legal):
                 i = legal[np.argmin(costs[legal])]
@@ -451,7 +477,7 @@ class TrajectoryPlanner:
         rot_lim = np.where(rot > 0, np.maximum(rot, p.min_in_place_vel_theta),
                            np.minimum(rot, -p.min_in_place_vel_theta))
         rtrajs = self._rollout(robot, np.zeros(len(rot)), rot_lim)
-        rcosts = self._score(costmap, rtrajs, path_f, goal_f)
+        rcosts = self._score(costmap, _from(rtrajs, skip), path_f, goal_f)
         heading_dist = math.inf
         for i in range(len(rot)):
             if rcosts[i] < 0 or not (rot[i] > dvth or rot[i] < -dvth):
@@ -488,7 +514,7 @@ class TrajectoryPlanner:
         # Burger stops from escape_vel well within one), so the robot never drives into an obstacle
         # and, when even that is illegal, move_base's controller_patience / recovery path takes over.
         btraj = self._rollout(robot, np.array([p.escape_vel]), np.array([0.0]))
-        bcost = self._score(costmap, btraj, path_f, goal_f)[0]
+        bcost = self._score(costmap, _from(btraj, skip), path_f, goal_f)[0]
         self._reset_oscillation_flags(robot)
         if bcost == -2.0:
             # no escape mode without a reachable goal (TrajectoryPlanner), and no valid control
@@ -497,7 +523,7 @@ class TrajectoryPlanner:
         if bcost < 0:
             n = btraj.shape[1]
             k = min(n, int(math.ceil(2.0 * p.sim_period / (p.sim_time / n))) + 1)
-            if (footprint_cost(costmap, btraj[0, :k]) < 0).any():
+            if (footprint_cost(costmap, btraj[0, skip:max(k, skip + 1)], self._check_fp) < 0).any():
                 return ControlResult(ok=False, reason="No valid trajectory: every motion would collide.",
                                      local_plan=plan)
         if not self.escaping:
