@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Optional, Sequence, Tuple
 
 import cv2
@@ -59,6 +60,22 @@ def inflation_cost(distance_m: np.ndarray, inscribed_radius: float, cost_scaling
     return np.clip(cost, 0, LETHAL_OBSTACLE).astype(np.uint8)
 
 
+@lru_cache(maxsize=16)
+def _inflation_table(resolution: float, inscribed_radius: float, inflation_radius: float,
+                     cost_scaling_factor: float) -> np.ndarray:
+    """Inflation cost by squared cell distance k = dx^2 + dy^2, zero beyond the cell radius.
+
+    costmap_2d caches the same table (InflationLayer::cached_costs_); the last entry is the
+    "farther than the radius" cost (0), which every larger k is clipped to.
+    """
+    cell_radius = max(0, int(math.ceil(inflation_radius / resolution)))
+    k = np.arange(cell_radius * cell_radius + 2, dtype=float)
+    table = inflation_cost(np.sqrt(k) * resolution, inscribed_radius, cost_scaling_factor)
+    table[k > cell_radius * cell_radius] = FREE_SPACE
+    table.setflags(write=False)
+    return table
+
+
 def inflate(base: np.ndarray, resolution: float, inscribed_radius: float, inflation_radius: float,
             cost_scaling_factor: float, inflate_unknown: bool = False) -> np.ndarray:
     """Inflate the lethal cells of ``base`` (uint8 costs) exactly as costmap_2d's inflation layer."""
@@ -66,15 +83,20 @@ def inflate(base: np.ndarray, resolution: float, inscribed_radius: float, inflat
     lethal = base == LETHAL_OBSTACLE
     if not lethal.any():
         return base.copy()
-    # distance in cells from each cell centre to the nearest lethal cell centre
+    # distance in cells from each cell centre to the nearest lethal cell centre; the precise
+    # transform's distances are square roots of whole numbers, so k = rint(d^2) indexes the table
     dist = cv2.distanceTransform((~lethal).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    cell_radius = max(0.0, math.ceil(inflation_radius / resolution))
-    cost = inflation_cost(dist * resolution, inscribed_radius, cost_scaling_factor)
-    cost[dist > cell_radius] = 0
+    table = _inflation_table(float(resolution), float(inscribed_radius), float(inflation_radius),
+                             float(cost_scaling_factor))
+    far = len(table) - 1
+    np.minimum(dist, math.sqrt(far), out=dist)  # beyond the radius: all one entry (and no overflow)
+    k = np.rint(dist * dist).astype(np.intp)
+    cost = table.take(k)
     unknown = base == NO_INFORMATION
     out = np.maximum(base, cost)
-    take = cost > FREE_SPACE if inflate_unknown else cost >= INSCRIBED_INFLATED_OBSTACLE
-    out[unknown] = np.where(take[unknown], cost[unknown], NO_INFORMATION)
+    if unknown.any():
+        take = cost > FREE_SPACE if inflate_unknown else cost >= INSCRIBED_INFLATED_OBSTACLE
+        out[unknown] = np.where(take[unknown], cost[unknown], NO_INFORMATION)
     return out
 
 
@@ -260,24 +282,37 @@ class Costmap:
         self.origin = (self.origin[0] + dx * self.resolution, self.origin[1] + dy * self.resolution)
 
     def _raytrace(self, obs: Observation) -> None:
-        """Clear cells from the sensor origin to each end point (exclusive), up to raytrace_range."""
+        """Clear cells from the sensor origin to each end point (exclusive), up to raytrace_range.
+
+        Each beam is sampled every half cell from the origin (t = 0, step, 2 step, ...) while
+        ``t < min(length, raytrace_range) - resolution / 2``, so the hit cell itself is never
+        cleared. Only the samples that exist are generated (a per-beam count and np.repeat), not
+        a beams x longest-beam grid with a mask: this runs for every scan in both costmaps.
+        """
         pts = np.asarray(obs.points, dtype=float).reshape(-1, 2)
         if len(pts) == 0:
             return
         ox, oy = obs.origin
         vec = pts - (ox, oy)
         length = np.hypot(vec[:, 0], vec[:, 1])
-        length_clip = np.minimum(length, obs.raytrace_range)
+        stop = np.minimum(length, obs.raytrace_range) - self.resolution * 0.5
         step = self.resolution * 0.5
-        n = int(math.ceil(max(float(length_clip.max()), 0.0) / step)) + 1
-        t = np.arange(n) * step
+        # samples j * step < stop: count = ceil(stop / step), corrected by one where rounding put
+        # the boundary sample on the wrong side of the strict comparison
+        count = np.ceil(np.maximum(stop, 0.0) / step).astype(np.int64)
+        count += (count * step < stop).astype(np.int64)
+        count -= ((count > 0) & ((count - 1) * step >= stop)).astype(np.int64)
+        total = int(count.sum())
+        if total == 0:
+            return
         with np.errstate(invalid="ignore", divide="ignore"):
             unit = np.where(length[:, None] > 0, vec / length[:, None], 0.0)
-        # stop one cell short of the end point so the hit itself is never cleared
-        valid = t[None, :] < (length_clip[:, None] - self.resolution * 0.5)
-        xs = ox + unit[:, 0:1] * t[None, :]
-        ys = oy + unit[:, 1:2] * t[None, :]
-        mx, my, inside = self.world_to_cells(np.column_stack((xs[valid], ys[valid])))
+        beam = np.repeat(np.arange(len(pts)), count)
+        first = np.cumsum(count) - count
+        t = (np.arange(total) - first[beam]) * step
+        mx = np.floor((ox + unit[beam, 0] * t - self.origin[0]) / self.resolution).astype(np.int64)
+        my = np.floor((oy + unit[beam, 1] * t - self.origin[1]) / self.resolution).astype(np.int64)
+        inside = (mx >= 0) & (mx < self.width) & (my >= 0) & (my < self.height)
         self.obstacles[my[inside], mx[inside]] = FREE_SPACE
 
     def _mark(self, obs: Observation) -> None:

@@ -168,3 +168,41 @@ def test_footprint_cost_matches_a_per_pose_reference(circle: bool) -> None:
             cells = [cell_cost(x + c * ox - s * oy, y + s * ox + c * oy) for ox, oy in outline]
             ref = -1 if (max(cells) >= 254 or not on_map) else max(*cells, centre)
         assert g == ref, (x, y, th)
+
+
+def _dense_raytrace_reference(cm: Costmap, obs: Observation) -> np.ndarray:
+    """The clearing rule sampled on a beams x longest-beam grid (every half cell, stop half a cell short)."""
+    out = cm.obstacles.copy()
+    pts = np.asarray(obs.points, float).reshape(-1, 2)
+    for px, py in pts:
+        vx, vy = px - obs.origin[0], py - obs.origin[1]
+        length = math.hypot(vx, vy)
+        stop = min(length, obs.raytrace_range) - cm.resolution * 0.5
+        ux, uy = (vx / length, vy / length) if length > 0 else (0.0, 0.0)
+        j = 0
+        while j * cm.resolution * 0.5 < stop:
+            t = j * cm.resolution * 0.5
+            mx = math.floor((obs.origin[0] + ux * t - cm.origin[0]) / cm.resolution)
+            my = math.floor((obs.origin[1] + uy * t - cm.origin[1]) / cm.resolution)
+            if 0 <= mx < cm.width and 0 <= my < cm.height:
+                out[my, mx] = 0
+            j += 1
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_raytrace_clears_exactly_the_sampled_cells(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    p = CostmapParams(name="global_costmap", width=4.0, height=3.0, resolution=0.05, inflation_radius=0.2,
+                      robot_radius=0.1)
+    cm = Costmap(p)
+    cm.obstacles[:] = LETHAL_OBSTACLE
+    origin = tuple(rng.uniform([-0.5, -0.5], [4.5, 3.5]))
+    pts = np.asarray(origin) + rng.normal(size=(40, 2)) * rng.uniform(0.02, 2.5)
+    if seed % 2:
+        pts = np.round(pts * 20) / 20  # end points on cell corners: boundary cases of the stop rule
+    obs = Observation(origin, pts, 0.0, raytrace_range=float(rng.choice([0.6, 3.5])))
+    want = _dense_raytrace_reference(cm, obs)
+    cm._raytrace(obs)
+    assert np.array_equal(cm.obstacles, want)
+    assert (want == 0).any()
