@@ -24,6 +24,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
+import warnings
 from typing import Deque, Optional
 
 import numpy as np
@@ -31,6 +32,7 @@ import rospy
 import tf2_ros
 from geometry_msgs.msg import Pose, PoseArray, PoseWithCovarianceStamped, TransformStamped
 from nav_msgs.msg import Odometry
+from tf2_msgs.msg import TFMessage
 
 from nimblenav.localization import FakeLocalizer, transform, translation_quaternion
 
@@ -77,7 +79,14 @@ class FakeLocalizationNode:
         self._tf_missing_since: Optional[float] = None
         self.buffer = tf2_ros.Buffer()
         self.listener = tf2_ros.TransformListener(self.buffer)
-        self.broadcaster = tf2_ros.TransformBroadcaster()
+        # tf2_ros.TransformBroadcaster's publisher, but synchronous (queue_size=None): a queued
+        # publisher hands every message to one thread per subscriber, and on /tf every node of
+        # every robot subscribes, so each map -> odom woke ~2 threads per robot in this process.
+        # A tf message is ~100 bytes on local sockets, so writing it inline does not block.
+        with warnings.catch_warnings():  # rospy warns about queue_size=None: synchronous is the point here
+            warnings.simplefilter("ignore")
+            self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=None)
+        self._tf_batch = TFMessage()
         self.pose_pub = rospy.Publisher("amcl_pose", PoseWithCovarianceStamped, queue_size=1, latch=True)
         self.cloud_pub = rospy.Publisher("particlecloud", PoseArray, queue_size=1, latch=True)
         self._tf = TransformStamped()
@@ -159,7 +168,8 @@ class FakeLocalizationNode:
         tf_msg.transform.translation.z = tz
         rot = tf_msg.transform.rotation
         rot.x, rot.y, rot.z, rot.w = qx, qy, qz, qw
-        self.broadcaster.sendTransform(tf_msg)
+        self._tf_batch.transforms = [tf_msg]
+        self.tf_pub.publish(self._tf_batch)
         pose_msg = PoseWithCovarianceStamped()
         pose_msg.header.stamp = msg.header.stamp
         pose_msg.header.frame_id = self.global_frame

@@ -48,6 +48,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+import warnings
 from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
@@ -180,8 +181,13 @@ class SimulatorNode:
         self.frames = [{k: v.format(name=r.name).lstrip("/") for k, v in templates.items()} for r in self.robots]
         self.io = [RobotIO(r.name, f, self.world_frame, self.lidar, [j.format(name=r.name) for j in joints],
                            scan_topic) for r, f in zip(self.robots, self.frames)]
-        self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=10) if self.use_sim_time else None
-        self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=100)
+        # /clock and /tf go to every node of every robot: publish them synchronously. A queued
+        # publisher hands each message to one thread per subscriber (2 x 30 Hz x ~2N + 2 threads
+        # woken per second); these messages are small and local, so writing inline never blocks.
+        with warnings.catch_warnings():  # rospy's warning about queue_size=None
+            warnings.simplefilter("ignore")
+            self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=None) if self.use_sim_time else None
+            self.tf_pub = rospy.Publisher("/tf", TFMessage, queue_size=None)
         self.world: Optional[World] = None
         self.time = 0.0  # simulated seconds (while waiting for the map, the clock runs on)
         self.steps = 0
