@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Optional, Sequence, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -175,6 +175,7 @@ class Costmap:
         self.footprint = np.asarray(params.padded_footprint, dtype=float)
         self.inscribed_radius, self.circumscribed_radius = params.inscribed_radius, params.circumscribed_radius
         self.last_update_robot: Optional[Pose2D] = None
+        self._cell_cache: Dict[str, Tuple[Observation, tuple, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ geometry
     def _alloc(self, width: int, height: int) -> None:
@@ -281,8 +282,27 @@ class Costmap:
         self.touched = touched
         self.origin = (self.origin[0] + dx * self.resolution, self.origin[1] + dy * self.resolution)
 
+    def _cells(self, obs: Observation, kind: str) -> np.ndarray:
+        """Flat indices of the cells ``obs`` clears (``kind`` "clear") or marks ("mark") in this grid.
+
+        costmap_2d re-applies the latest observation every update until a new one arrives (the
+        scan comes at 5 Hz, updates at 10 Hz), so the cells are kept for as long as the same
+        Observation object is applied to an unmoved grid of the same size.
+        """
+        key = (kind, self.origin, self.width, self.height)
+        cached = self._cell_cache.get(kind)
+        if cached is not None and cached[0] is obs and cached[1] == key:
+            return cached[2]
+        cells = self._ray_cells(obs) if kind == "clear" else self._mark_cells(obs)
+        self._cell_cache[kind] = (obs, key, cells)  # holds obs, so its identity stays unique
+        return cells
+
     def _raytrace(self, obs: Observation) -> None:
-        """Clear cells from the sensor origin to each end point (exclusive), up to raytrace_range.
+        """Clear cells from the sensor origin to each end point (exclusive), up to raytrace_range."""
+        np.put(self.obstacles, self._cells(obs, "clear"), FREE_SPACE)
+
+    def _ray_cells(self, obs: Observation) -> np.ndarray:
+        """The cells ``_raytrace`` clears, as flat indices.
 
         Each beam is sampled every half cell from the origin (t = 0, step, 2 step, ...) while
         ``t < min(length, raytrace_range) - resolution / 2``, so the hit cell itself is never
@@ -291,7 +311,7 @@ class Costmap:
         """
         pts = np.asarray(obs.points, dtype=float).reshape(-1, 2)
         if len(pts) == 0:
-            return
+            return np.zeros(0, np.intp)
         ox, oy = obs.origin
         vec = pts - (ox, oy)
         length = np.hypot(vec[:, 0], vec[:, 1])
@@ -304,7 +324,7 @@ class Costmap:
         count -= ((count > 0) & ((count - 1) * step >= stop)).astype(np.int64)
         total = int(count.sum())
         if total == 0:
-            return
+            return np.zeros(0, np.intp)
         with np.errstate(invalid="ignore", divide="ignore"):
             unit = np.where(length[:, None] > 0, vec / length[:, None], 0.0)
         beam = np.repeat(np.arange(len(pts)), count)
@@ -313,15 +333,19 @@ class Costmap:
         mx = np.floor((ox + unit[beam, 0] * t - self.origin[0]) / self.resolution).astype(np.int64)
         my = np.floor((oy + unit[beam, 1] * t - self.origin[1]) / self.resolution).astype(np.int64)
         inside = (mx >= 0) & (mx < self.width) & (my >= 0) & (my < self.height)
-        self.obstacles[my[inside], mx[inside]] = FREE_SPACE
+        return my[inside] * self.width + mx[inside]
 
     def _mark(self, obs: Observation) -> None:
+        """Mark the end points closer than obstacle_range as lethal."""
+        np.put(self.obstacles, self._cells(obs, "mark"), LETHAL_OBSTACLE)
+
+    def _mark_cells(self, obs: Observation) -> np.ndarray:
         pts = np.asarray(obs.points, dtype=float).reshape(-1, 2)
         if len(pts) == 0:
-            return
+            return np.zeros(0, np.intp)
         d = np.hypot(pts[:, 0] - obs.origin[0], pts[:, 1] - obs.origin[1])
         mx, my, inside = self.world_to_cells(pts[d < obs.obstacle_range])
-        self.obstacles[my[inside], mx[inside]] = LETHAL_OBSTACLE
+        return my[inside] * self.width + mx[inside]
 
     def _clear_footprint(self, robot: Pose2D) -> None:
         """ObstacleLayer footprint clearing: the robot never sees itself as an obstacle."""

@@ -87,6 +87,7 @@ class CostmapROS:
         self.pub = rospy.Publisher(f"~{params.name}/costmap", OccupancyGrid, queue_size=1)
         self.fp_pub = rospy.Publisher(f"~{params.name}/footprint", PolygonStamped, queue_size=1)
         self.timers: List[rospy.Timer] = []
+        self._obs_cache: Dict[str, Tuple[LaserScan, Observation]] = {}
 
     def start(self) -> None:
         if self.p.update_frequency > 0:
@@ -124,6 +125,15 @@ class CostmapROS:
         return self.node.lookup(self.p.global_frame, self.p.robot_base_frame, self.p.transform_tolerance)
 
     def _observation(self, source: ObservationSourceParams, msg: LaserScan) -> Optional[Observation]:
+        """The scan as an Observation in the global frame; the same object while the scan is the same.
+
+        costmap_2d re-applies the latest scan every update until the next one arrives; keeping
+        its Observation (projected with the transform at the scan's stamp, which does not change)
+        lets the costmap reuse the cells it clears and marks instead of raytracing again.
+        """
+        cached = self._obs_cache.get(source.name)
+        if cached is not None and cached[0] is msg:
+            return cached[1]
         frame = source.sensor_frame or msg.header.frame_id
         t = self.node.lookup_transform(self.p.global_frame, frame, msg.header.stamp)
         if t is None:
@@ -132,9 +142,12 @@ class CostmapROS:
         points, _ = scan_to_points(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
                                    pose, source.inf_is_valid)
         marking = source.marking and source.min_obstacle_height <= z <= source.max_obstacle_height
-        return Observation(origin=(pose[0], pose[1]), points=points, stamp=msg.header.stamp.to_sec(),
-                           marking=marking, clearing=source.clearing, obstacle_range=source.obstacle_range,
-                           raytrace_range=source.raytrace_range)
+        obs = Observation(origin=(pose[0], pose[1]), points=points, stamp=msg.header.stamp.to_sec(),
+                          marking=marking, clearing=source.clearing, obstacle_range=source.obstacle_range,
+                          raytrace_range=source.raytrace_range)
+        if t.header.stamp == msg.header.stamp:  # not the latest-transform fallback, which may still improve
+            self._obs_cache[source.name] = (msg, obs)
+        return obs
 
     def _update(self, _event: object = None) -> None:
         try:

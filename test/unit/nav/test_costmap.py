@@ -206,3 +206,18 @@ def test_raytrace_clears_exactly_the_sampled_cells(seed: int) -> None:
     cm._raytrace(obs)
     assert np.array_equal(cm.obstacles, want)
     assert (want == 0).any()
+
+
+def test_reapplied_observation_equals_a_fresh_copy_while_the_window_rolls() -> None:
+    """The cell cache for a re-applied Observation never leaks across window moves."""
+    rng = np.random.default_rng(7)
+    pts = rng.uniform([-1.4, -1.4], [1.4, 1.4], size=(60, 2))
+    obs = Observation((0.0, 0.0), pts, 0.0, obstacle_range=3.0, raytrace_range=3.5)
+    reused, fresh = Costmap(local_params()), Costmap(local_params())
+    for robot in [(0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.31, -0.12, 0.4), (0.31, -0.12, 0.4), (-0.5, 0.6, 1.0)]:
+        reused.observations = [obs]  # the same object every cycle, as move_base re-applies the last scan
+        fresh.observations = [Observation(obs.origin, pts.copy(), 0.0, obstacle_range=3.0, raytrace_range=3.5)]
+        reused.update(robot)
+        fresh.update(robot)
+        assert np.array_equal(reused.obstacles, fresh.obstacles), robot
+        assert np.array_equal(reused.costs, fresh.costs), robot
