@@ -435,14 +435,12 @@ class TrajectoryPlanner:
         # Deliberate difference: where the padded footprint already touches a lethal cell (a graze
         # of a millimetre between two rollout samples, or an obstacle that just appeared) every
         # rollout starting here is illegal, and TrajectoryPlanner backs up blindly. Here the
-        # rollouts are then checked with the unpadded body (the padding is the margin being used up),
-        # and if even the body touches, from their second pose on: a motion that frees the robot is
-        # legal, one that goes deeper is not.
+        # rollouts are then checked with the unpadded body (the padding is the margin being used
+        # up): a motion that keeps the body clear is legal. If the body itself touches, nothing is.
         self._check_fp = None
         skip = 0
         if footprint_cost(costmap, np.array([robot]))[0] < 0:
             self._check_fp = _body(costmap)
-            skip = 1 if footprint_cost(costmap, np.array([robot]), self._check_fp)[0] < 0 else 0
         best_cost, best = -1.0, None
         max_vx = min(p.max_vel_x, dist_goal / p.sim_time)
         if p.dwa:

@@ -7,14 +7,38 @@ from typing import List, Tuple
 
 import numpy as np
 import pytest
+from skimage.draw import polygon
 
-from nimblenav.nav.controller import TrajectoryPlanner
-from nimblenav.nav.costmap import Costmap, Observation
+from nimblenav.nav.controller import TrajectoryPlanner, _outline_points, footprint_cost
+from nimblenav.nav.costmap import FREE_SPACE, LETHAL_OBSTACLE, Costmap, Observation
+from nimblenav.nav.geometry import transform_points
 from nimblenav.nav.params import CostmapParams, TrajectoryPlannerParams
 from nimblenav.nav.planner import NavfnPlanner
 
 BURGER = [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
 RES = 0.05
+
+
+class ExactClearingCostmap(Costmap):
+    """A Costmap whose footprint clearing frees only the cells the footprint polygon overlaps.
+
+    ``Costmap._clear_footprint`` fills the polygon through the cells that hold its vertices (as
+    costmap_2d's setConvexPolygonCost does), which frees cells up to a cell outside the padded
+    footprint: beside a wall tip the tip cell vanished from the local costmap and the robot drove
+    its padded footprint, then its body, over it (issue 7 (c), see
+    ``test_footprint_clearing_keeps_a_wall_tip_beside_a_legal_footprint``). This harness clears
+    cells whose centre is inside the polygon and the cells its outline samples lie in, so these
+    tests judge the controller; drop it once the costmap clears this way itself.
+    """
+
+    def _clear_footprint(self, robot) -> None:
+        poly = transform_points(robot, self.footprint)
+        rows, cols = polygon((poly[:, 1] - self.origin[1]) / self.resolution - 0.5,
+                             (poly[:, 0] - self.origin[0]) / self.resolution - 0.5, shape=self.obstacles.shape)
+        self.obstacles[rows, cols] = FREE_SPACE
+        outline = transform_points(robot, _outline_points(self.footprint, self.resolution / 2))
+        mx, my, inside = self.world_to_cells(outline)
+        self.obstacles[my[inside], mx[inside]] = FREE_SPACE
 
 
 def maze(corridor: float) -> np.ndarray:
@@ -71,8 +95,8 @@ def drive(occ: np.ndarray, start, goal, steps: int = 2500,
     g = Costmap(CostmapParams(name="global_costmap", static_layer=True, footprint=BURGER, inflation_radius=1.0,
                               cost_scaling_factor=3.0))
     g.set_static_map(occ.ravel(), w, h, RES, origin)
-    local = Costmap(CostmapParams(name="local_costmap", rolling_window=True, width=3.0, height=3.0,
-                                  footprint=BURGER, inflation_radius=1.0, cost_scaling_factor=3.0))
+    local = ExactClearingCostmap(CostmapParams(name="local_costmap", rolling_window=True, width=3.0, height=3.0,
+                                               footprint=BURGER, inflation_radius=1.0, cost_scaling_factor=3.0))
     tp = TrajectoryPlanner(burger_params())
     walls = np.argwhere(occ == 100)[:, ::-1] * RES + RES / 2 + np.asarray(origin)
     pose = list(start)
@@ -106,15 +130,20 @@ def drive(occ: np.ndarray, start, goal, steps: int = 2500,
     return "timeout", poses, g
 
 
-@pytest.mark.parametrize("corridor", [0.7, 0.8])
-def test_burger_threads_a_serpentine_maze(corridor: float) -> None:
-    occ = maze(corridor)
-    h, w = occ.shape
-    start = (2.4 - 0.4, (corridor + RES) / 2, math.pi)
-    goal = (2.4 - 0.4, (h - 1) * RES - corridor / 2, 0.0)
-    outcome, poses, g = drive(occ, start, goal)
-    assert outcome == "reached", f"{outcome} at {poses[-1] if poses else start}"
-    # the body (unpadded footprint, sampled every 1 cm) never enters a wall cell
+def heading_reversals(poses, min_step: float = 0.03) -> int:
+    """Sign changes of the turn rate over the run, counting only steps that turn > ``min_step`` rad.
+
+    0.03 rad a 0.1 s step is 0.3 rad/s: steering corrections of a few hundredths do not count,
+    weaving from wall to wall does.
+    """
+    yaw = np.unwrap(np.array(poses)[:, 2])
+    turns = np.diff(yaw)
+    signs = np.sign(turns[np.abs(turns) > min_step])
+    return int((np.diff(signs) != 0).sum())
+
+
+def assert_no_collision(poses, g: Costmap) -> None:
+    """The body (unpadded footprint, sampled every 1 cm) never enters a wall cell."""
     xs, ys = np.meshgrid(np.arange(-0.105, 0.0411, 0.01), np.arange(-0.105, 0.1051, 0.01))
     body = np.column_stack((xs.ravel(), ys.ravel()))
     for x, y, yaw in poses:
@@ -122,6 +151,35 @@ def test_burger_threads_a_serpentine_maze(corridor: float) -> None:
         pts = np.column_stack((x + c * body[:, 0] - s * body[:, 1], y + s * body[:, 0] + c * body[:, 1]))
         mx, my, _ = g.world_to_cells(pts)
         assert not (g.static[my, mx] == 254).any(), (x, y, yaw)
+
+
+@pytest.mark.parametrize("corridor", [0.6, 0.7, 0.8])
+def test_burger_threads_a_serpentine_maze(corridor: float) -> None:
+    """Issue 7 (b): at 0.6 m the robot used to cut the wall tips at the U-turns with its side, wedge
+    itself and back out and in until move_base's oscillation watch gave up."""
+    occ = maze(corridor)
+    h, w = occ.shape
+    start = (2.4 - 0.4, (corridor + RES) / 2, math.pi)
+    goal = (2.4 - 0.4, (h - 1) * RES - corridor / 2, 0.0)
+    outcome, poses, g = drive(occ, start, goal)
+    assert outcome == "reached", f"{outcome} at {poses[-1] if poses else start}"
+    assert_no_collision(poses, g)
+    # three U-turns need two changes of turning direction; weaving or backing and filling makes many
+    assert heading_reversals(poses) <= 4
+
+
+@pytest.mark.parametrize("start", [(0.4, 0.35, 0.3), (0.4, 0.45, -0.3)])
+def test_burger_keeps_straight_in_a_0_6_m_corridor(start) -> None:
+    """A 4 m straight corridor 0.6 m wide, started off the centre line and askew: the robot settles
+    on the plan (navfn's centre line) without weaving from side to side."""
+    occ = np.zeros((16, 90), np.int8)
+    occ[0:2, :] = occ[14:16, :] = occ[:, 0] = occ[:, -1] = 100  # free rows 2..13: 0.6 m
+    outcome, poses, g = drive(occ, start, (4.0, 0.4, 0.0))
+    assert outcome == "reached", f"{outcome} at {poses[-1] if poses else start}"
+    assert_no_collision(poses, g)
+    assert heading_reversals(poses) <= 2
+    p = np.array(poses)
+    assert np.abs(p[p[:, 0] > 1.5, 1] - 0.4).max() < 0.06
 
 
 def test_burger_rounds_the_wall_tip_of_the_seed_1_demo_maze(tmp_path) -> None:
@@ -144,3 +202,59 @@ def test_burger_rounds_the_wall_tip_of_the_seed_1_demo_maze(tmp_path) -> None:
     outcome, poses, _ = drive(occ_map.data, start, goal, steps=1500, see_all=True,
                               origin=(occ_map.origin[0], occ_map.origin[1]))
     assert outcome == "reached", f"{outcome} at {poses[-1] if poses else start}"
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_burger_leaves_its_start_in_the_seed_2_and_3_demo_mazes(seed: int, tmp_path) -> None:
+    """Issue 7 (a): the demo's turtle_1, start to first goal, scene seeds 2 and 3.
+
+    Seed 2: navfn's plan squeezes through a 0.2 m gap (costmap_2d's inscribed radius is the
+    Burger's 0.051 m front, so the gap's cells cost only 217) that the 0.23 m padded footprint
+    cannot pass; seed 3: the plan rounds a wall tip at 0.08 m. The robot used to wedge itself
+    (every rollout illegal, including the first pose after a millimetre's graze) and move_base
+    aborted "Failed to find a valid control" or reported oscillation.
+    """
+    from nimblenav.demo import make_map, overhead_image, parse_options, plan_robots
+    from nimblenav.mapping.map_files import read_map
+
+    opts = parse_options(["--scene-seed", str(seed)])
+    image, _ = overhead_image(opts)
+    occ_map = read_map(make_map(image, opts, str(tmp_path)).yaml_path)
+    robot = plan_robots(occ_map, opts)[1]
+    start, goal = robot.start, robot.goals[0]
+    # the poses as the demo's robots.yaml and mission.yaml give them (rounded)
+    start = (round(start.x, 3), round(start.y, 3), round(start.yaw, 3))
+    goal = (round(goal.x, 3), round(goal.y, 3), round(goal.yaw, 3))
+    outcome, poses, g = drive(occ_map.data, start, goal, steps=1500,
+                              origin=(occ_map.origin[0], occ_map.origin[1]))
+    assert outcome == "reached", f"{outcome} at {poses[-1] if poses else start}"
+    assert_no_collision(poses, g)
+
+
+@pytest.mark.xfail(strict=True, reason="Costmap._clear_footprint frees cells outside the footprint (issue 7 (c)); "
+                                        "costmap.py's owner to fix: clear cells whose centre is inside the polygon "
+                                        "plus the outline's cells")
+def test_footprint_clearing_keeps_a_wall_tip_beside_a_legal_footprint() -> None:
+    """The tip of a one-cell-thick wall beside the padded footprint's corner, which it does not touch."""
+    params = CostmapParams(name="local_costmap", rolling_window=True, width=3.0, height=3.0, footprint=BURGER,
+                           inflation_radius=1.0, cost_scaling_factor=3.0)
+    # a wall one cell thick (y 2.05-2.10) from x = 0.65 rightwards, its tip cell centred at (0.675, 2.075)
+    wall = np.column_stack((0.675 + RES * np.arange(20), np.full(20, 2.075)))
+    # where the wall really is, to tell which footprints touch it
+    occ = np.zeros((60, 60), np.int8)
+    occ[41, 13:33] = 100
+    ref = Costmap(CostmapParams(name="global_costmap", static_layer=True, footprint=BURGER, inflation_layer=False))
+    ref.set_static_map(occ.ravel(), 60, 60, RES, (0.0, 0.0))
+    rng = np.random.default_rng(3)
+    lost = 0
+    for _ in range(400):
+        # about the pose of the 0.6 m serpentine where it happened: the padded corner near the tip
+        pose = (0.60 + rng.uniform(-0.03, 0.03), 1.96 + rng.uniform(-0.03, 0.03), 2.55 + rng.uniform(-0.3, 0.3))
+        cm = Costmap(params)
+        cm.update(pose)
+        cm.add_observation(Observation(pose[:2], wall, 0.0, obstacle_range=3.0, raytrace_range=3.5))
+        cm.update(pose)
+        if footprint_cost(ref, np.array([pose]))[0] < 0:
+            continue  # the footprint does touch the wall: clearing it is costmap_2d's rule
+        lost += int(cm.cost_at(0.675, 2.075) != LETHAL_OBSTACLE)
+    assert lost == 0, f"the tip cell was cleared beside {lost} legal footprints"
