@@ -13,7 +13,7 @@ Each cycle, as base_local_planner's TrajectoryPlanner does:
    illegal, one crossing an unreachable cell is impossible; the rest cost
    ``path_distance_bias * path_dist + goal_distance_bias * goal_dist + occdist_scale * max_cost``.
    Slow forward rollouts are also checked out to ``heading_lookahead`` metres along their arc (a
-   deliberate addition, see ``_reject_dead_ends``), so the robot does not creep into a dead end
+   deliberate addition, see ``_pick_avoiding_dead_ends``), so the robot does not creep into a dead end
    beside a wall tip in a narrow corridor.
 4. In-place rotations are tried next (preferring the one that faces the goal), then a slow
    escape backwards, as TrajectoryPlanner does.
@@ -88,38 +88,37 @@ def footprint_cost(costmap: Costmap, poses: np.ndarray, footprint: Optional[np.n
     key = (fp.tobytes(), costmap.resolution)
     outline = _OUTLINE_CACHE.get(key)
     if outline is None:
-        outline = _OUTLINE_CACHE.setdefault(key, _outline_points(fp, costmap.resolution))
+        # closed: the first point again at the end, so point i's successor is i + 1 (views, no roll)
+        pts = _outline_points(fp, costmap.resolution)
+        outline = _OUTLINE_CACHE.setdefault(key, np.vstack((pts, pts[:1])))
     inv = 1.0 / costmap.resolution
-    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-    # cell coordinates of the outline points, (N, M), +1 for a grid padded with unknown cells
-    fx = (poses[:, 0:1] - costmap.origin[0] + c * outline[None, :, 0] - s * outline[None, :, 1]) * inv + 1.0
-    fy = (poses[:, 1:2] - costmap.origin[1] + s * outline[None, :, 0] + c * outline[None, :, 1]) * inv + 1.0
-    ix, iy = np.floor(fx), np.floor(fy)
-    nfx, nfy = np.roll(fx, -1, axis=1), np.roll(fy, -1, axis=1)
-    nix, niy = np.roll(ix, -1, axis=1), np.roll(iy, -1, axis=1)
-    # diagonal step: the segment crosses the column boundary at x = max(ix, nix); below the row
-    # boundary there it passes through (nix, iy), above it through (ix, niy)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = (np.maximum(ix, nix) - fx) / (nfx - fx)
-        y_cross = fy + t * (nfy - fy)
-    x_first = np.floor(y_cross) == iy
-    diag = (ix != nix) & (iy != niy)
-    kx = np.where(diag & ~x_first, ix, nix)
-    ky = np.where(diag & x_first, iy, niy)
     grid = np.pad(costmap.costs, 1, constant_values=NO_INFORMATION)
     h2, w2 = grid.shape
     flat = grid.ravel()
-
-    def gather(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
-        # off the padded grid reads as its border (unknown), so clipping is exact
-        idx = np.clip(gy, 0, h2 - 1).astype(np.intp) * w2 + np.clip(gx, 0, w2 - 1).astype(np.intp)
-        return flat.take(idx)
-
-    worst = np.maximum(gather(ix, iy).max(axis=1), gather(kx, ky).max(axis=1))
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    # cell coordinates of the outline points, (N, M + 1), shifted by one for the grid padded with
+    # unknown cells and clipped into it (a point off the grid reads unknown: the pose is illegal
+    # whatever cells its segments are said to cross)
+    ox, oy = (poses[:, 0:1] - costmap.origin[0]) * inv + 1.0, (poses[:, 1:2] - costmap.origin[1]) * inv + 1.0
+    fx = np.clip(ox + (c * (outline[None, :, 0] * inv) - s * (outline[None, :, 1] * inv)), 0.0, w2 - 1e-6)
+    fy = np.clip(oy + (s * (outline[None, :, 0] * inv) + c * (outline[None, :, 1] * inv)), 0.0, h2 - 1e-6)
+    ixf, iyf = np.floor(fx), np.floor(fy)
+    ix, iy = ixf.astype(np.intp), iyf.astype(np.intp)
+    # Between points i and i + 1 (at most a cell apart) a diagonal step crosses one corner cell:
+    # where the segment meets the column boundary x = max(ix_i, ix_i+1) below row iy_i's top, it
+    # passes through (ix_i+1, iy_i), else through (ix_i, iy_i+1). For a straight step both of
+    # these are the two end cells, so the rule needs no special case.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (np.maximum(ixf[:, :-1], ixf[:, 1:]) - fx[:, :-1]) / (fx[:, 1:] - fx[:, :-1])
+        x_first = np.floor(fy[:, :-1] + t * (fy[:, 1:] - fy[:, :-1])) == iyf[:, :-1]
+    cell = iy * w2 + ix
+    corner = np.where(x_first, iy[:, :-1] * w2 + ix[:, 1:], iy[:, 1:] * w2 + ix[:, :-1])
+    worst = np.maximum(flat.take(cell).max(axis=1), flat.take(corner).max(axis=1))
     cx = (poses[:, 0] - costmap.origin[0]) * inv
     cy = (poses[:, 1] - costmap.origin[1]) * inv
     inside = (cx >= 0) & (cx < costmap.width) & (cy >= 0) & (cy < costmap.height)
-    centre = gather(np.floor(cx) + 1.0, np.floor(cy) + 1.0)
+    centre = flat.take(np.clip(np.floor(cy) + 1, 0, h2 - 1).astype(np.intp) * w2
+                       + np.clip(np.floor(cx) + 1, 0, w2 - 1).astype(np.intp))
     bad = (worst >= LETHAL_OBSTACLE) | ~inside
     return np.where(bad, -1, np.maximum(worst, centre).astype(np.int32)).astype(np.int32)
 
@@ -384,30 +383,34 @@ class TrajectoryPlanner:
         cost = np.where(impossible, -2.0, cost)
         return np.where(illegal, -1.0, cost)
 
-    def _reject_dead_ends(self, costmap: Costmap, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray,
-                          costs: np.ndarray, skip: int = 0) -> np.ndarray:
-        """Drop slow forward rollouts whose arc, continued to ``heading_lookahead`` metres, collides.
+    def _pick_avoiding_dead_ends(self, costmap: Costmap, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray,
+                                 costs: np.ndarray, skip: int = 0) -> Optional[int]:
+        """Index of the cheapest legal rollout, skipping slow ones whose arc, continued to
+        ``heading_lookahead`` metres, collides (None if none is legal).
 
         Deliberate difference from TrajectoryPlanner: at ``min_vel_x`` a 1.5 s rollout covers a few
         centimetres, so beside a wall tip in a narrow corridor the cheapest one creeps into a pose
         from which every forward motion is illegal, the escape backs it out, and it creeps in again
         until move_base reports oscillation. Checking the same arc out to the lookahead distance
-        keeps it out of such pockets. If that leaves nothing legal the original costs stand.
+        keeps it out of such pockets. If every legal rollout fails that check, the cheapest stands.
+        Candidates are checked cheapest first and only until one passes (the same pick as checking
+        them all, at a fraction of the cost: usually the cheapest is fast and needs no check).
         """
         p = self.params
-        short = np.nonzero((costs >= 0) & (vxs > 0) & (vxs * p.sim_time < p.heading_lookahead))[0]
-        if len(short) == 0:
-            return costs
-        times = np.round(p.heading_lookahead / vxs[short], 3)
-        out = costs.copy()
-        for t in np.unique(times):
-            sel = short[times == t]
-            trajs = self._rollout(robot, vxs[sel], vths[sel], sim_time=float(t))
-            trajs = _from(trajs, skip)
-            k, n, _ = trajs.shape
-            bad = (footprint_cost(costmap, trajs.reshape(-1, 3), self._check_fp).reshape(k, n) < 0).any(axis=1)
-            out[sel[bad]] = -1.0
-        return out if (out >= 0).any() else costs
+        legal = np.nonzero(costs >= 0)[0]
+        if len(legal) == 0:
+            return None
+        order = legal[np.argsort(costs[legal], kind="stable")]  # ties: lowest index, as argmin
+        for i in order:
+            if not (vxs[i] > 0 and vxs[i] * p.sim_time < p.heading_lookahead):
+                return int(i)
+            t = round(p.heading_lookahead / float(vxs[i]), 3)
+            traj = _from(self._rollout(robot, vxs[i:i + 1], vths[i:i + 1], sim_time=t), skip)[0]
+            # the first sim_time of the arc is the rollout already found legal
+            traj = traj[int(len(traj) * p.sim_time / t):]
+            if not (footprint_cost(costmap, traj, self._check_fp) < 0).any():
+                return int(i)
+        return int(order[0])
 
     def _best_trajectory(self, costmap: Costmap, robot: Pose2D, vx: float, vth: float, plan: np.ndarray,
                          dist_goal: float) -> ControlResult:
@@ -463,10 +466,8 @@ class TrajectoryPlanner:
             vths = np.tile(np.concatenate(([0.0], vth_s)), len(vx_s))
             trajs = self._rollout(robot, vxs, vths)
             costs = self._score(costmap, _from(trajs, skip), path_f, goal_f)
-            costs = self._reject_dead_ends(costmap, robot, vxs, vths, costs, skip)
-            legal = np.nonzero(costs >= 0)[0]
-            if len(legal):
-                i = legal[np.argmin(costs[legal])]
+            i = self._pick_avoiding_dead_ends(costmap, robot, vxs, vths, costs, skip)
+            if i is not None:
                 best_cost, best = float(costs[i]), (float(vxs[i]), float(vths[i]), trajs[i])
 
         # in-place rotations, preferring the one that ends facing the goal (heading_lookahead)

@@ -5,7 +5,8 @@ around the robot (``conservative_reset`` 3.0 m, ``aggressive_reset`` 4 x circums
 ``RotateRecovery`` turns the robot a full circle in place: speed ``sqrt(2 acc_lim_theta
 dist_left)`` clamped to [min_in_place_vel_theta, max_vel_theta], first past the half turn and then
 back to the start yaw, aborting when the remaining arc would put the footprint on a lethal cell
-("Rotate recovery can't rotate in place because there is a potential collision.").
+("Rotate recovery can't rotate in place because there is a potential collision."), checked with
+the controller's exact outline test (``controller.footprint_cost``).
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from typing import Iterable, Tuple
 
 import numpy as np
 
+from nimblenav.nav.controller import footprint_cost
 from nimblenav.nav.costmap import Costmap
 from nimblenav.nav.geometry import Pose2D, normalize_angle, shortest_angular_distance
 from nimblenav.nav.params import RecoveryParams, TrajectoryPlannerParams
@@ -71,7 +73,7 @@ class RotateRecovery:
         angles = yaw + np.linspace(0.0, dist_left, n + 1)
         poses = np.column_stack((np.full(n + 1, robot[0]), np.full(n + 1, robot[1]),
                                  [normalize_angle(a) for a in angles]))
-        if (costmap.footprint_cells_cost(poses) < 0).any():
+        if (footprint_cost(costmap, poses) < 0).any():
             return 0.0, True, "Rotate recovery can't rotate in place because there is a potential collision."
         vel = math.sqrt(2 * self.acc_lim_th * dist_left)
         vel = min(max(vel, self.min_vel), self.max_vel)
