@@ -26,6 +26,7 @@ from typing import Dict, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
+from skimage.draw import polygon as draw_polygon
 
 from nimblenav.nav.geometry import Pose2D, transform_points
 from nimblenav.nav.params import CostmapParams
@@ -152,6 +153,30 @@ def _padded_index(fx: np.ndarray, fy: np.ndarray, w2: int, h2: int) -> np.ndarra
     mx = np.clip(np.floor(fx) + 1, 0, w2 - 1).astype(np.intp)
     my = np.clip(np.floor(fy) + 1, 0, h2 - 1).astype(np.intp)
     return my * w2 + mx
+
+
+def polygon_outline_cells(vertices: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Every cell a closed polygon's edges pass through (a supercover), for vertices in cell units.
+
+    ``vertices`` (K, 2) are (x, y) in cells (cell (mx, my) spans [mx, mx + 1) x [my, my + 1)).
+    Each edge is cut where it crosses a cell boundary; the cell holding the middle of each piece
+    is one the edge passes through. Returns ``(mx, my)`` integer arrays (duplicates possible).
+    """
+    v = np.asarray(vertices, dtype=float).reshape(-1, 2)
+    out_x, out_y = [np.floor(v[:, 0])], [np.floor(v[:, 1])]
+    for a, b in zip(v, np.roll(v, -1, axis=0)):
+        d = b - a
+        ts = [np.array([0.0, 1.0])]
+        for axis in (0, 1):
+            if d[axis] != 0.0:
+                lo, hi = sorted((a[axis], b[axis]))
+                ks = np.arange(math.floor(lo) + 1, math.ceil(hi))
+                ts.append((ks - a[axis]) / d[axis])
+        t = np.unique(np.clip(np.concatenate(ts), 0.0, 1.0))
+        mid = (t[:-1] + t[1:]) / 2.0
+        out_x.append(np.floor(a[0] + mid * d[0]))
+        out_y.append(np.floor(a[1] + mid * d[1]))
+    return np.concatenate(out_x).astype(np.int64), np.concatenate(out_y).astype(np.int64)
 
 
 class Costmap:
@@ -348,18 +373,28 @@ class Costmap:
         return my[inside] * self.width + mx[inside]
 
     def _clear_footprint(self, robot: Pose2D) -> None:
-        """ObstacleLayer footprint clearing: the robot never sees itself as an obstacle."""
+        """ObstacleLayer footprint clearing: the robot never sees itself as an obstacle.
+
+        Cleared: the cells whose centre is inside the footprint polygon, and every cell its outline
+        passes through (the cells the controller's outline check reads, so the robot's own pose is
+        always legal) -- and nothing else: a mark beside the footprint (a wall tip by its corner)
+        is kept.
+        """
         poly = transform_points(robot, self.footprint)
         cells = np.column_stack(((poly[:, 0] - self.origin[0]) / self.resolution,
                                  (poly[:, 1] - self.origin[1]) / self.resolution))
-        mask = np.zeros(self.obstacles.shape, dtype=np.uint8)
-        cv2.fillConvexPoly(mask, np.round(cells - 0.5).astype(np.int32), 1)
-        self.obstacles[mask.astype(bool)] = FREE_SPACE
-        # and every cell the outline check reads, so the robot's own pose is always legal
-        # (costmap_2d clears the outline cells with the same rasterisation footprintCost uses)
-        if len(self.footprint) >= 3:
-            mx, my, inside = self.world_to_cells(transform_points(robot, self._outline(None)))
-            self.obstacles[my[inside], mx[inside]] = FREE_SPACE
+        if len(self.footprint) < 3:
+            mask = np.zeros(self.obstacles.shape, dtype=np.uint8)
+            cv2.fillConvexPoly(mask, np.round(cells - 0.5).astype(np.int32), 1)
+            self.obstacles[mask.astype(bool)] = FREE_SPACE
+            return
+        # skimage's polygon takes pixel centres at integer coordinates: cell (mx, my) has its
+        # centre at (mx + 0.5, my + 0.5) in ``cells``
+        rr, cc = draw_polygon(cells[:, 1] - 0.5, cells[:, 0] - 0.5, shape=self.obstacles.shape)
+        self.obstacles[rr, cc] = FREE_SPACE
+        mx, my = polygon_outline_cells(cells)
+        inside = (mx >= 0) & (mx < self.width) & (my >= 0) & (my < self.height)
+        self.obstacles[my[inside], mx[inside]] = FREE_SPACE
 
     def update(self, robot: Pose2D) -> None:
         """One costmap update cycle (UpdateMap): move the window, apply observations, re-inflate.

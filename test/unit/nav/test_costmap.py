@@ -221,3 +221,40 @@ def test_reapplied_observation_equals_a_fresh_copy_while_the_window_rolls() -> N
         fresh.update(robot)
         assert np.array_equal(reused.obstacles, fresh.obstacles), robot
         assert np.array_equal(reused.costs, fresh.costs), robot
+
+
+def _touches(poly: np.ndarray, mx: int, my: int) -> bool:
+    """Whether the closed polygon (cell units) has its centre-in test or an edge inside cell (mx, my)."""
+    from matplotlib.path import Path
+
+    if Path(poly).contains_point((mx + 0.5, my + 0.5)):
+        return True
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):  # dense sampling of the edge inside the cell
+        t = np.linspace(0.0, 1.0, 4001)[:, None]
+        p = a + t * (b - a)
+        if ((p[:, 0] >= mx) & (p[:, 0] < mx + 1) & (p[:, 1] >= my) & (p[:, 1] < my + 1)).any():
+            return True
+    return False
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_footprint_clearing_frees_the_footprint_and_nothing_beside_it(seed: int) -> None:
+    from nimblenav.nav.controller import footprint_cost
+    from nimblenav.nav.geometry import transform_points
+
+    rng = np.random.default_rng(seed)
+    burger = [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
+    p = CostmapParams(name="local_costmap", rolling_window=True, width=3.0, height=3.0, resolution=0.05,
+                      footprint=burger, inflation_layer=False)
+    for _ in range(25):
+        cm = Costmap(p)
+        pose = (float(rng.uniform(-0.2, 0.2)), float(rng.uniform(-0.2, 0.2)), float(rng.uniform(-math.pi, math.pi)))
+        cm.update(pose)
+        cm.obstacles[:] = LETHAL_OBSTACLE
+        cm.touched[:] = True
+        cm.update(pose)  # clears the footprint, then recomputes the master grid
+        assert footprint_cost(cm, np.array([pose]))[0] >= 0  # the robot's own pose is legal
+        poly = transform_points(pose, np.asarray(cm.footprint))
+        cells = (poly - np.asarray(cm.origin)) / cm.resolution
+        for my, mx in zip(*np.nonzero(cm.obstacles == 0)):
+            assert _touches(cells, int(mx), int(my)), (pose, mx, my)
