@@ -6,17 +6,24 @@ Each cycle, as base_local_planner's TrajectoryPlanner does:
    the edge of the local window; its last point inside the window is the local goal.
 2. Two distance fields are built over the local costmap (MapGrid): cells to the nearest plan cell
    and cells to the local goal, 4-connected through non-obstacle cells (scikit-image MCP);
-   unreachable cells cost ``impossible`` = the number of cells.
+   unreachable cells are impossible. Deliberate difference: steps through the footprint's *side
+   band* (closer to an obstacle than the robot's half-width) cost ``SIDE_BAND_WEIGHT`` and plan
+   cells there are no targets, so rollouts do not end with the robot's side on a wall tip that
+   navfn's plan rounds at 0.08 m (see ``_step_costs``).
 3. Velocity samples inside the dynamic window (current velocity +- acceleration x sim_period,
    inside [min_vel, max_vel], the forward speed also capped at distance-to-goal / sim_time) are
-   rolled out for ``sim_time``; a rollout whose footprint touches a lethal or unknown cell is
-   illegal, one crossing an unreachable cell is impossible; the rest cost
+   rolled out for ``sim_time``; a rollout whose footprint outline crosses a lethal or unknown cell
+   is illegal (``footprint_cost``: the outline's cells exactly, not sampled), one crossing an
+   unreachable cell is impossible; the rest cost
    ``path_distance_bias * path_dist + goal_distance_bias * goal_dist + occdist_scale * max_cost``.
    Slow forward rollouts are also checked out to ``heading_lookahead`` metres along their arc (a
-   deliberate addition, see ``_pick_avoiding_dead_ends``), so the robot does not creep into a dead end
-   beside a wall tip in a narrow corridor.
-4. In-place rotations are tried next (preferring the one that faces the goal), then a slow
-   escape backwards, as TrajectoryPlanner does.
+   deliberate addition, see ``_pick_avoiding_dead_ends``), so the robot does not creep into a dead
+   end beside a wall tip in a narrow corridor.
+4. In-place rotations are tried next (preferring the one that faces the goal; a second turn the
+   same way forbids the other way until the robot has moved ``oscillation_reset_dist``), also
+   while escaping, then a slow escape backwards, as TrajectoryPlanner does. Unlike it, the escape
+   must be legal for the next two control periods; and where the padded footprint already grazes
+   a lethal cell, rollouts are checked with the unpadded body, so the robot can leave the graze.
 5. Within ``xy_goal_tolerance`` the robot stops with its acceleration limits (until its odometry
    reads below 0.01), then turns in place to the goal yaw; the goal is reached as soon as the yaw
    is within ``yaw_goal_tolerance`` (TrajectoryPlannerROS's ``reached_goal_``).
@@ -127,11 +134,6 @@ def _body(costmap: Costmap) -> np.ndarray:
     """The footprint without ``footprint_padding`` (costmap_2d's padFootprint undone)."""
     fp = np.asarray(costmap.footprint, dtype=float)
     return fp - np.sign(fp) * float(getattr(costmap.params, "footprint_padding", 0.0))
-
-
-def _from(trajs: np.ndarray, skip: int) -> np.ndarray:
-    """(K, N, 3) rollouts without their first ``skip`` poses (always keeping the last)."""
-    return trajs[:, min(skip, trajs.shape[1] - 1):]
 
 
 def _side_band_threshold(costmap: Costmap) -> Optional[int]:
@@ -384,7 +386,7 @@ class TrajectoryPlanner:
         return np.where(illegal, -1.0, cost)
 
     def _pick_avoiding_dead_ends(self, costmap: Costmap, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray,
-                                 costs: np.ndarray, skip: int = 0) -> Optional[int]:
+                                 costs: np.ndarray) -> Optional[int]:
         """Index of the cheapest legal rollout, skipping slow ones whose arc, continued to
         ``heading_lookahead`` metres, collides (None if none is legal).
 
@@ -405,7 +407,7 @@ class TrajectoryPlanner:
             if not (vxs[i] > 0 and vxs[i] * p.sim_time < p.heading_lookahead):
                 return int(i)
             t = round(p.heading_lookahead / float(vxs[i]), 3)
-            traj = _from(self._rollout(robot, vxs[i:i + 1], vths[i:i + 1], sim_time=t), skip)[0]
+            traj = self._rollout(robot, vxs[i:i + 1], vths[i:i + 1], sim_time=t)[0]
             # the first sim_time of the arc is the rollout already found legal
             traj = traj[int(len(traj) * p.sim_time / t):]
             if not (footprint_cost(costmap, traj, self._check_fp) < 0).any():
@@ -441,7 +443,6 @@ class TrajectoryPlanner:
         # rollouts are then checked with the unpadded body (the padding is the margin being used
         # up): a motion that keeps the body clear is legal. If the body itself touches, nothing is.
         self._check_fp = None
-        skip = 0
         if footprint_cost(costmap, np.array([robot]))[0] < 0:
             self._check_fp = _body(costmap)
         best_cost, best = -1.0, None
@@ -465,8 +466,8 @@ class TrajectoryPlanner:
             vxs = np.repeat(vx_s, len(vth_s) + 1)
             vths = np.tile(np.concatenate(([0.0], vth_s)), len(vx_s))
             trajs = self._rollout(robot, vxs, vths)
-            costs = self._score(costmap, _from(trajs, skip), path_f, goal_f)
-            i = self._pick_avoiding_dead_ends(costmap, robot, vxs, vths, costs, skip)
+            costs = self._score(costmap, trajs, path_f, goal_f)
+            i = self._pick_avoiding_dead_ends(costmap, robot, vxs, vths, costs)
             if i is not None:
                 best_cost, best = float(costs[i]), (float(vxs[i]), float(vths[i]), trajs[i])
 
@@ -476,7 +477,7 @@ class TrajectoryPlanner:
         rot_lim = np.where(rot > 0, np.maximum(rot, p.min_in_place_vel_theta),
                            np.minimum(rot, -p.min_in_place_vel_theta))
         rtrajs = self._rollout(robot, np.zeros(len(rot)), rot_lim)
-        rcosts = self._score(costmap, _from(rtrajs, skip), path_f, goal_f)
+        rcosts = self._score(costmap, rtrajs, path_f, goal_f)
         heading_dist = math.inf
         for i in range(len(rot)):
             if rcosts[i] < 0 or not (rot[i] > dvth or rot[i] < -dvth):
@@ -513,7 +514,7 @@ class TrajectoryPlanner:
         # Burger stops from escape_vel well within one), so the robot never drives into an obstacle
         # and, when even that is illegal, move_base's controller_patience / recovery path takes over.
         btraj = self._rollout(robot, np.array([p.escape_vel]), np.array([0.0]))
-        bcost = self._score(costmap, _from(btraj, skip), path_f, goal_f)[0]
+        bcost = self._score(costmap, btraj, path_f, goal_f)[0]
         self._reset_oscillation_flags(robot)
         if bcost == -2.0:
             # no escape mode without a reachable goal (TrajectoryPlanner), and no valid control
@@ -522,7 +523,7 @@ class TrajectoryPlanner:
         if bcost < 0:
             n = btraj.shape[1]
             k = min(n, int(math.ceil(2.0 * p.sim_period / (p.sim_time / n))) + 1)
-            if (footprint_cost(costmap, btraj[0, skip:max(k, skip + 1)], self._check_fp) < 0).any():
+            if (footprint_cost(costmap, btraj[0, :k], self._check_fp) < 0).any():
                 return ControlResult(ok=False, reason="No valid trajectory: every motion would collide.",
                                      local_plan=plan)
         if not self.escaping:
