@@ -8,7 +8,13 @@ right, so their paths cross (the room is crowded at 8: expect waiting and detour
 in its own ROS master (a worker subprocess) for
 ``--duration`` wall seconds after every action server is up, and reports the achieved real-time
 factor (sim seconds per wall second), the CPU used by each robot's nodes (move_base +
-fake_localization, % of one core, from /proc) and the goals reached / aborted. Last line:
+fake_localization, % of one core, from /proc; also each kind apart, and the simulator's), the
+goals reached / aborted and the distance driven (mean speed: with the CPU saturated the
+controller runs late and the robots slow down, which rtf alone does not show). The simulator
+publishes ground truth at ``--ground-truth-rate`` (Stage's 10 Hz by default, as the real
+Stage + fake_localization stack; every message becomes one ``map -> odom`` tf that every tf
+listener of every robot receives). ``--idle`` sends no goals: the cost of sensing, costmaps and
+tf alone. Last line:
 ``fleet: rtf_2=... rtf_4=... rtf_8=... cpu_per_robot_pct=...`` (CPU per robot at the largest N).
 Target (issue 7): 8 robots navigating at real-time factor >= 1.0 on 2 cores.
 """
