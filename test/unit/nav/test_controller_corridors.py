@@ -7,38 +7,14 @@ from typing import List, Tuple
 
 import numpy as np
 import pytest
-from skimage.draw import polygon
 
-from nimblenav.nav.controller import TrajectoryPlanner, _outline_points, footprint_cost
-from nimblenav.nav.costmap import FREE_SPACE, LETHAL_OBSTACLE, Costmap, Observation
-from nimblenav.nav.geometry import transform_points
+from nimblenav.nav.controller import TrajectoryPlanner, footprint_cost
+from nimblenav.nav.costmap import LETHAL_OBSTACLE, Costmap, Observation
 from nimblenav.nav.params import CostmapParams, TrajectoryPlannerParams
 from nimblenav.nav.planner import NavfnPlanner
 
 BURGER = [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
 RES = 0.05
-
-
-class ExactClearingCostmap(Costmap):
-    """A Costmap whose footprint clearing frees only the cells the footprint polygon overlaps.
-
-    ``Costmap._clear_footprint`` fills the polygon through the cells that hold its vertices (as
-    costmap_2d's setConvexPolygonCost does), which frees cells up to a cell outside the padded
-    footprint: beside a wall tip the tip cell vanished from the local costmap and the robot drove
-    its padded footprint, then its body, over it (issue 7 (c), see
-    ``test_footprint_clearing_keeps_a_wall_tip_beside_a_legal_footprint``). This harness clears
-    cells whose centre is inside the polygon and the cells its outline samples lie in, so these
-    tests judge the controller; drop it once the costmap clears this way itself.
-    """
-
-    def _clear_footprint(self, robot) -> None:
-        poly = transform_points(robot, self.footprint)
-        rows, cols = polygon((poly[:, 1] - self.origin[1]) / self.resolution - 0.5,
-                             (poly[:, 0] - self.origin[0]) / self.resolution - 0.5, shape=self.obstacles.shape)
-        self.obstacles[rows, cols] = FREE_SPACE
-        outline = transform_points(robot, _outline_points(self.footprint, self.resolution / 2))
-        mx, my, inside = self.world_to_cells(outline)
-        self.obstacles[my[inside], mx[inside]] = FREE_SPACE
 
 
 def maze(corridor: float) -> np.ndarray:
@@ -95,8 +71,8 @@ def drive(occ: np.ndarray, start, goal, steps: int = 2500,
     g = Costmap(CostmapParams(name="global_costmap", static_layer=True, footprint=BURGER, inflation_radius=1.0,
                               cost_scaling_factor=3.0))
     g.set_static_map(occ.ravel(), w, h, RES, origin)
-    local = ExactClearingCostmap(CostmapParams(name="local_costmap", rolling_window=True, width=3.0, height=3.0,
-                                               footprint=BURGER, inflation_radius=1.0, cost_scaling_factor=3.0))
+    local = Costmap(CostmapParams(name="local_costmap", rolling_window=True, width=3.0, height=3.0,
+                                  footprint=BURGER, inflation_radius=1.0, cost_scaling_factor=3.0))
     tp = TrajectoryPlanner(burger_params())
     walls = np.argwhere(occ == 100)[:, ::-1] * RES + RES / 2 + np.asarray(origin)
     pose = list(start)
@@ -231,11 +207,11 @@ def test_burger_leaves_its_start_in_the_seed_2_and_3_demo_mazes(seed: int, tmp_p
     assert_no_collision(poses, g)
 
 
-@pytest.mark.xfail(strict=True, reason="Costmap._clear_footprint frees cells outside the footprint (issue 7 (c)); "
-                                        "costmap.py's owner to fix: clear cells whose centre is inside the polygon "
-                                        "plus the outline's cells")
 def test_footprint_clearing_keeps_a_wall_tip_beside_a_legal_footprint() -> None:
-    """The tip of a one-cell-thick wall beside the padded footprint's corner, which it does not touch."""
+    """Issue 7 (c): the tip of a one-cell-thick wall beside the padded footprint's corner, which it
+    does not touch, stays lethal in the local costmap. Footprint clearing used to fill the polygon
+    through its vertices' cells (as costmap_2d's setConvexPolygonCost), freeing cells up to a cell
+    outside it: the tip vanished and the robot drove its padded footprint, then its body, over it."""
     params = CostmapParams(name="local_costmap", rolling_window=True, width=3.0, height=3.0, footprint=BURGER,
                            inflation_radius=1.0, cost_scaling_factor=3.0)
     # a wall one cell thick (y 2.05-2.10) from x = 0.65 rightwards, its tip cell centred at (0.675, 2.075)
