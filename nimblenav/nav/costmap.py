@@ -161,22 +161,24 @@ def polygon_outline_cells(vertices: np.ndarray) -> Tuple[np.ndarray, np.ndarray]
     ``vertices`` (K, 2) are (x, y) in cells (cell (mx, my) spans [mx, mx + 1) x [my, my + 1)).
     Each edge is cut where it crosses a cell boundary; the cell holding the middle of each piece
     is one the edge passes through. Returns ``(mx, my)`` integer arrays (duplicates possible).
+    All edges at once: this runs at every costmap update of every robot.
     """
-    v = np.asarray(vertices, dtype=float).reshape(-1, 2)
-    out_x, out_y = [np.floor(v[:, 0])], [np.floor(v[:, 1])]
-    for a, b in zip(v, np.roll(v, -1, axis=0)):
-        d = b - a
-        ts = [np.array([0.0, 1.0])]
-        for axis in (0, 1):
-            if d[axis] != 0.0:
-                lo, hi = sorted((a[axis], b[axis]))
-                ks = np.arange(math.floor(lo) + 1, math.ceil(hi))
-                ts.append((ks - a[axis]) / d[axis])
-        t = np.unique(np.clip(np.concatenate(ts), 0.0, 1.0))
-        mid = (t[:-1] + t[1:]) / 2.0
-        out_x.append(np.floor(a[0] + mid * d[0]))
-        out_y.append(np.floor(a[1] + mid * d[1]))
-    return np.concatenate(out_x).astype(np.int64), np.concatenate(out_y).astype(np.int64)
+    a = np.asarray(vertices, dtype=float).reshape(-1, 2)
+    d = np.roll(a, -1, axis=0) - a
+    lo, hi = np.minimum(a, a + d), np.maximum(a, a + d)
+    first = np.floor(lo) + 1.0  # the first boundary strictly after lo (per edge and axis)
+    n = np.maximum(np.ceil(hi) - first, 0.0)  # boundaries strictly inside (lo, hi)
+    k = first[:, None, :] + np.arange(int(n.max()) if n.size else 0)[None, :, None]  # (K, M, 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (k - a[:, None, :]) / d[:, None, :]
+    t = np.where(np.arange(k.shape[1])[None, :, None] < n[:, None, :], t, 1.0)  # unused slots: the end
+    t = np.sort(np.concatenate((np.zeros((len(a), 1)), np.ones((len(a), 1)), t.reshape(len(a), -1)), axis=1),
+                axis=1)
+    mid = (t[:, :-1] + t[:, 1:]) / 2.0
+    # and the vertices' own cells (a vertex on a cell boundary lies in the cell above/right of it)
+    mx = np.concatenate((np.floor(a[:, 0]), np.floor(a[:, 0:1] + mid * d[:, 0:1]).ravel()))
+    my = np.concatenate((np.floor(a[:, 1]), np.floor(a[:, 1:2] + mid * d[:, 1:2]).ravel()))
+    return mx.astype(np.int64), my.astype(np.int64)
 
 
 class Costmap:

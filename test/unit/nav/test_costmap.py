@@ -258,3 +258,39 @@ def test_footprint_clearing_frees_the_footprint_and_nothing_beside_it(seed: int)
         cells = (poly - np.asarray(cm.origin)) / cm.resolution
         for my, mx in zip(*np.nonzero(cm.obstacles == 0)):
             assert _touches(cells, int(mx), int(my)), (pose, mx, my)
+
+
+def _segment_meets_box(a: np.ndarray, b: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> bool:
+    """Liang-Barsky: does segment a-b meet the closed box [x0, x1] x [y0, y1]?"""
+    t0, t1 = 0.0, 1.0
+    d = b - a
+    for p, q in ((-d[0], a[0] - x0), (d[0], x1 - a[0]), (-d[1], a[1] - y0), (d[1], y1 - a[1])):
+        if p == 0:
+            if q < 0:
+                return False
+            continue
+        r = q / p
+        if p < 0:
+            t0 = max(t0, r)
+        else:
+            t1 = min(t1, r)
+    return t0 <= t1
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_polygon_outline_cells_is_the_supercover(seed: int) -> None:
+    from nimblenav.nav.costmap import polygon_outline_cells
+
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        v = rng.uniform(0.0, 9.0, size=(int(rng.integers(3, 7)), 2))
+        mx, my = polygon_outline_cells(v)
+        got = set(zip(mx.tolist(), my.tolist()))
+        edges = list(zip(v, np.roll(v, -1, axis=0)))
+        sampled = set()
+        for a, b in edges:  # every cell a dense sampling of the edges visits is in the supercover
+            pts = a + np.linspace(0.0, 1.0, 5001)[:, None] * (b - a)
+            sampled |= set(map(tuple, np.floor(pts).astype(int).tolist()))
+        assert sampled <= got
+        for cx, cy in got:  # and every cell of the supercover is met by an edge
+            assert any(_segment_meets_box(a, b, cx, cy, cx + 1, cy + 1) for a, b in edges), (cx, cy)
