@@ -7,8 +7,10 @@ Robots start in a column on the left and shuttle between their start and a mirro
 right, so their paths cross (the room is crowded at 8: expect waiting and detours). Each N runs
 in its own ROS master (a worker subprocess) for
 ``--duration`` wall seconds after every action server is up, and reports the achieved real-time
-factor (sim seconds per wall second), the CPU used by each robot's nodes (move_base +
-fake_localization, % of one core, from /proc; also each kind apart, and the simulator's), the
+factor (sim seconds per wall second), the share of control cycles that missed move_base's
+controller_frequency (its "Control loop missed its desired rate" warnings on /rosout), the CPU
+used by each robot's nodes (move_base + fake_localization, % of one core, from /proc; also each
+kind apart, and the simulator's), the
 goals reached / aborted and the distance driven (mean speed: with the CPU saturated the
 controller runs late and the robots slow down, which rtf alone does not show). The simulator
 publishes ground truth at ``--ground-truth-rate`` (Stage's 10 Hz by default, as the real
@@ -36,6 +38,7 @@ import numpy as np
 from nimblenav.mapping.map_files import write_map
 
 HZ = os.sysconf("SC_CLK_TCK")
+CONTROLLER_FREQUENCY = 10.0  # config/move_base_params.yaml
 #: Command-line needles of the nodes whose CPU is reported separately (simulator: the whole fleet's).
 NODE_KINDS = ("move_base", "fake_localization", "simulator")
 
@@ -175,10 +178,22 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
 
         for i in range(n):
             rospy.Subscriber(f"/turtle_{i}/base_pose_ground_truth", Odometry, on_gt, callback_args=i, queue_size=5)
+
+        from rosgraph_msgs.msg import Log
+
+        late = [0]  # control cycles that took longer than 1 / controller_frequency (move_base's warning)
+
+        def on_log(msg: Log) -> None:
+            if measuring[0] and msg.msg.startswith("Control loop missed its desired rate"):
+                late[0] += 1
+
+        measuring = [False]
+        rospy.Subscriber("/rosout", Log, on_log, queue_size=1000)
         pids = descendants(proc.pid)
         kinds0 = {k: cpu_seconds(pids, k) for k in NODE_KINDS}
         all0 = cpu_seconds(pids, "")
         sim0, wall0 = rospy.get_time(), time.monotonic()
+        measuring[0] = True
         legs = [0] * n
         reached = aborted = 0
         if not idle:
@@ -194,6 +209,7 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
                     legs[i] += 1
                     send(i, goals[i] if legs[i] % 2 == 0 else starts[i])
         sim1, wall1 = rospy.get_time(), time.monotonic()
+        measuring[0] = False
         pids = descendants(proc.pid)
         kinds1 = {k: cpu_seconds(pids, k) for k in NODE_KINDS}
         all1 = cpu_seconds(pids, "")
@@ -206,7 +222,9 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
                 "simulator_pct": kind_pct["simulator"],
                 "cpu_total_pct": 100.0 * (all1 - all0) / wall, "reached": reached, "aborted": aborted,
                 "sim_s": sim_s, "driven_m": float(np.mean(driven)),
-                "speed": float(np.mean(driven)) / sim_s if sim_s > 0 else float("nan")}
+                "speed": float(np.mean(driven)) / sim_s if sim_s > 0 else float("nan"),
+                # of the control cycles the fleet would run at the shipped 10 Hz
+                "late_pct": 100.0 * late[0] / max(1.0, n * CONTROLLER_FREQUENCY * sim_s)}
     finally:
         log.close()
         os.killpg(proc.pid, signal.SIGINT)
@@ -246,7 +264,7 @@ def main() -> None:
         print(f"{n} robots: rtf {r['rtf']:.2f} (target {args.rtf}), cpu per robot {r['cpu_per_robot_pct']:.0f} % "
               f"of a core, all nodes {r['cpu_total_pct']:.0f} %, goals reached {r['reached']}, aborted "
               f"{r['aborted']} in {r['sim_s']:.0f} sim s, {r['driven_m']:.1f} m driven per robot "
-              f"({r['speed']:.3f} m/s mean)")
+              f"({r['speed']:.3f} m/s mean), control cycles late {r['late_pct']:.1f} %")
         print(f"  cpu: move_base {r['move_base_pct']:.1f} % + fake_localization {r['fake_localization_pct']:.1f} % "
               f"per robot, simulator {r['simulator_pct']:.0f} %")
     last = results[max(results)] if results else {"cpu_per_robot_pct": float("nan")}

@@ -513,7 +513,12 @@ class MoveBaseNode(ex.Backend):
                     self.executive.reset()
                     self.server.set_preempted()
                     return
-            outcome = self.executive.cycle(rospy.get_time())
+            started = rospy.get_time()
+            outcome = self.executive.cycle(started)
+            took = rospy.get_time() - started
+            if took * self.p.controller_frequency > 1.0 and self.executive.state == ex.CONTROLLING:
+                rospy.logwarn("Control loop missed its desired rate of %.4fHz... the loop actually took %.4f seconds",
+                              self.p.controller_frequency, took)
             if outcome is not None:
                 state, text = outcome
                 if state == "SUCCEEDED":
