@@ -153,6 +153,18 @@ def _side_band_threshold(costmap: Costmap) -> Optional[int]:
     return cost if 0 < cost < INSCRIBED_INFLATED_OBSTACLE else None
 
 
+def _distinct(trajs: np.ndarray) -> np.ndarray:
+    """(K, N) mask of the poses of (K, N, 3) rollouts that differ from the one before (pose 0 always)."""
+    out = np.ones(trajs.shape[:2], dtype=bool)
+    out[:, 1:] = np.any(trajs[:, 1:] != trajs[:, :-1], axis=2)
+    return out
+
+
+def _trimmed(traj: np.ndarray) -> np.ndarray:
+    """One rollout without its padding (the repeats of its last pose)."""
+    return traj[_distinct(traj[None])[0]] if len(traj) > 1 else traj
+
+
 def _sign(v: float) -> float:
     return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
@@ -346,21 +358,32 @@ class TrajectoryPlanner:
 
     def _rollout(self, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray,
                  sim_time: Optional[float] = None) -> np.ndarray:
-        """(K, N, 3) poses of constant-velocity arcs over ``sim_time`` (default: the parameter), from the robot."""
+        """(K, N, 3) poses of constant-velocity arcs over ``sim_time`` (default: the parameter), from the robot.
+
+        Each arc has its own step count, as in TrajectoryPlanner: ``max(|v| sim_time /
+        sim_granularity, |vtheta| sim_time / angular_sim_granularity)`` rounded (at least 1); the
+        shorter ones are padded to N by repeating their last pose, which changes no footprint
+        check or score (see :func:`_distinct`), so ``trajs[k, -1]`` is each arc's end. Deliberate
+        difference: TrajectoryPlanner's angular term is ``|vtheta| / angular_sim_granularity``,
+        without ``sim_time``, which samples turns 1.5x sparser at the shipped 1.5 s.
+        """
         p = self.params
         horizon = p.sim_time if sim_time is None else sim_time
-        vmag = np.abs(vxs)
-        steps = np.maximum(vmag * horizon / p.sim_granularity, np.abs(vths) * horizon / p.angular_sim_granularity)
-        n = max(1, int(np.max(steps) + 0.5))
-        dt = horizon / n
-        k = len(vxs)
-        th = robot[2] + np.outer(vths, np.arange(n)) * dt
-        x = np.empty((k, n))
-        y = np.empty((k, n))
+        vxs, vths = np.asarray(vxs, dtype=float), np.asarray(vths, dtype=float)
+        steps = np.maximum(np.abs(vxs) * horizon / p.sim_granularity,
+                           np.abs(vths) * horizon / p.angular_sim_granularity)
+        counts = np.maximum(1, (steps + 0.5).astype(np.int64))
+        n = int(counts.max())
+        dt = (horizon / counts)[:, None]
+        j = np.minimum(np.arange(n)[None, :], (counts - 1)[:, None]).astype(float)  # padded: last pose again
+        th = robot[2] + vths[:, None] * dt * j
+        x = np.empty_like(th)
+        y = np.empty_like(th)
         x[:, 0], y[:, 0] = robot[0], robot[1]
         if n > 1:
-            x[:, 1:] = robot[0] + np.cumsum(vxs[:, None] * np.cos(th[:, :-1]) * dt, axis=1)
-            y[:, 1:] = robot[1] + np.cumsum(vxs[:, None] * np.sin(th[:, :-1]) * dt, axis=1)
+            moving = (j[:, 1:] > j[:, :-1]) * (vxs[:, None] * dt)  # no step once an arc has ended
+            x[:, 1:] = robot[0] + np.cumsum(moving * np.cos(th[:, :-1]), axis=1)
+            y[:, 1:] = robot[1] + np.cumsum(moving * np.sin(th[:, :-1]), axis=1)
         return np.stack((x, y, th), axis=2)
 
     def _score(self, costmap: Costmap, trajs: np.ndarray, path_f: np.ndarray, goal_f: np.ndarray) -> np.ndarray:
@@ -368,7 +391,11 @@ class TrajectoryPlanner:
         p = self.params
         k, n, _ = trajs.shape
         flat = trajs.reshape(-1, 3)
-        fp = footprint_cost(costmap, flat, self._check_fp).reshape(k, n)
+        # a pose repeating its predecessor (an arc's padding) has its predecessor's footprint cost;
+        # 0 there leaves every row's max and its "any illegal" unchanged (pose 0 is always distinct)
+        distinct = _distinct(trajs)
+        fp = np.zeros((k, n), dtype=np.int32)
+        fp[distinct] = footprint_cost(costmap, trajs[distinct], self._check_fp)
         mx, my, inside = costmap.world_to_cells(flat[:, :2])
         inside = inside.reshape(k, n)
         mxc = np.clip(mx, 0, costmap.width - 1).reshape(k, n)
@@ -469,7 +496,7 @@ class TrajectoryPlanner:
             costs = self._score(costmap, trajs, path_f, goal_f)
             i = self._pick_avoiding_dead_ends(costmap, robot, vxs, vths, costs)
             if i is not None:
-                best_cost, best = float(costs[i]), (float(vxs[i]), float(vths[i]), trajs[i])
+                best_cost, best = float(costs[i]), (float(vxs[i]), float(vths[i]), _trimmed(trajs[i]))
 
         # in-place rotations, preferring the one that ends facing the goal (heading_lookahead)
         dvth = (max_vth - min_vth) / max(1, p.vtheta_samples - 1)
@@ -493,7 +520,7 @@ class TrajectoryPlanner:
             allowed = (rot[i] < 0 and not self.stuck_left) or (rot[i] > 0 and not self.stuck_right)
             if ahead < heading_dist and allowed:
                 heading_dist = ahead
-                best_cost, best = float(rcosts[i]), (0.0, float(rot_lim[i]), rtrajs[i])
+                best_cost, best = float(rcosts[i]), (0.0, float(rot_lim[i]), _trimmed(rtrajs[i]))
         if best is not None:
             # TrajectoryPlanner's guard against rotating back and forth in place: a second rotation
             # the same way in a row forbids the other way until the robot has moved away
