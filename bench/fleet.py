@@ -135,19 +135,27 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
                             start_new_session=True)
     try:
         import actionlib
+        import rosgraph
         import rospy
         from actionlib_msgs.msg import GoalStatus
         from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 
+        # rospy reads /use_sim_time once, in init_node: wait until roslaunch has set it, or this
+        # node would measure wall time and every real-time factor would read 1.0
         deadline = time.monotonic() + 60.0
+        master = rosgraph.Master("/fleet_bench")
         while True:
             try:
-                rospy.init_node("fleet_bench", anonymous=True)
-                break
+                if master.hasParam("/use_sim_time"):
+                    break
             except Exception:  # master not up yet
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.5)
+                pass
+            if time.monotonic() > deadline:
+                raise RuntimeError("roslaunch did not set /use_sim_time within 60 s")
+            time.sleep(0.2)
+        rospy.init_node("fleet_bench", anonymous=True)
+        if rospy.rostime.is_wallclock():
+            raise RuntimeError("the bench node runs on wall time: its real-time factor would be meaningless")
         clients = [actionlib.SimpleActionClient(f"/turtle_{i}/move_base", MoveBaseAction) for i in range(n)]
         up_deadline = time.monotonic() + 120.0  # wall clock: /clock may not tick yet
         for i, c in enumerate(clients):
