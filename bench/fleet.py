@@ -16,7 +16,8 @@ controller runs late and the robots slow down, which rtf alone does not show). T
 publishes ground truth at ``--ground-truth-rate`` (Stage's 10 Hz by default, as the real
 Stage + fake_localization stack; every message becomes one ``map -> odom`` tf that every tf
 listener of every robot receives). ``--idle`` sends no goals: the cost of sensing, costmaps and
-tf alone. Last line:
+tf alone. ``--rtf 0.5`` halves the CPU each sim second needs: the same fleet with CPU to spare,
+the baseline for the mean speed. Last line:
 ``fleet: rtf_2=... rtf_4=... rtf_8=... cpu_per_robot_pct=...`` (CPU per robot at the largest N).
 Target (issue 7): 8 robots navigating at real-time factor >= 1.0 on 2 cores.
 """
