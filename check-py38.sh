@@ -11,11 +11,16 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 VENV="${NIMBLENAV_VENV38:-$ROOT/.venv38}"
 log() { printf '[check-py38] %s\n' "$*"; }
 
-PY38="$(command -v python3.8 || true)"
-if [ -z "$PY38" ]; then
-  PYENV_ROOT="$(pyenv root 2>/dev/null || echo "$HOME/.pyenv")"
-  PY38="$(ls -d "$PYENV_ROOT"/versions/3.8*/bin/python3.8 2>/dev/null | sort -V | tail -n 1 || true)"
-fi
+# pyenv's interpreter itself first (its shim on PATH fails unless 3.8 is selected), then PATH;
+# a candidate counts only if it runs and is 3.8
+PYENV_ROOT="$(pyenv root 2>/dev/null || echo "$HOME/.pyenv")"
+PY38=""
+for cand in $(ls -d "$PYENV_ROOT"/versions/3.8*/bin/python3.8 2>/dev/null | sort -rV) "$(command -v python3.8 || true)"; do
+  if [ -n "$cand" ] && "$cand" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 8))' 2>/dev/null; then
+    PY38="$cand"
+    break
+  fi
+done
 if [ -z "$PY38" ]; then
   log "no Python 3.8 interpreter on this machine: skipped (vermin checked 3.8 statically)"
   exit 0
