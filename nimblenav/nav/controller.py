@@ -473,18 +473,12 @@ class TrajectoryPlanner:
         if footprint_cost(costmap, np.array([robot]))[0] < 0:
             self._check_fp = _body(costmap)
         best_cost, best = -1.0, None
-        max_vx = min(p.max_vel_x, dist_goal / p.sim_time)
-        if p.dwa:
-            max_vx = max(min(max_vx, vx + p.acc_lim_x * p.sim_period), p.min_vel_x)
-            min_vx = max(p.min_vel_x, vx - p.acc_lim_x * p.sim_period)
-            max_vth = min(p.max_vel_theta, vth + p.acc_lim_theta * p.sim_period)
-            min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * p.sim_period)
-        else:
-            max_vx = max(min(max_vx, vx + p.acc_lim_x * p.sim_time), p.min_vel_x)
-            min_vx = max(p.min_vel_x, vx - p.acc_lim_x * p.sim_time)
-            max_vth = min(p.max_vel_theta, vth + p.acc_lim_theta * p.sim_time)
-            min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * p.sim_time)
-        min_vx = min(min_vx, max_vx)
+        # the dynamic window: what the acceleration limits reach in one control period (dwa) or sim_time
+        window = p.sim_period if p.dwa else p.sim_time
+        max_vx = max(min(p.max_vel_x, dist_goal / p.sim_time, vx + p.acc_lim_x * window), p.min_vel_x)
+        min_vx = min(max(p.min_vel_x, vx - p.acc_lim_x * window), max_vx)
+        max_vth = min(p.max_vel_theta, vth + p.acc_lim_theta * window)
+        min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * window)
         vx_s = np.linspace(min_vx, max_vx, p.vx_samples) if p.vx_samples > 1 else np.array([min_vx])
         vth_s = np.linspace(min_vth, max_vth, p.vtheta_samples) if p.vtheta_samples > 1 else np.array([min_vth])
         # while escaping TrajectoryPlanner tries no forward motion, only the rotations
