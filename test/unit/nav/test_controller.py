@@ -75,19 +75,12 @@ def drive(start, goal, steps: int = 900):
 @pytest.mark.parametrize("start, goal", [((0.5, 0.5, 0.0), (5.5, 3.5, 0.0)),
                                          ((5.5, 0.5, math.pi), (0.6, 3.4, -math.pi / 2)),
                                          ((1.0, 3.0, 0.0), (1.5, 0.6, math.pi))])
-def test_controller_reaches_the_goal_without_collision(start, goal) -> None:
+def test_controller_reaches_the_goal_without_collision(start, goal, assert_no_collision) -> None:
     pose, poses, reached, g = drive(start, goal)
     assert reached, f"stopped at {pose}"
     assert math.hypot(pose[0] - goal[0], pose[1] - goal[1]) <= 0.10 + 1e-6
     assert abs(shortest_angular_distance(pose[2], goal[2])) <= 0.17 + 1e-6
-    # the Burger's body (unpadded footprint, sampled every 1 cm) never enters a wall cell on the way
-    xs, ys = np.meshgrid(np.arange(-0.105, 0.0411, 0.01), np.arange(-0.105, 0.1051, 0.01))
-    body = np.column_stack((xs.ravel(), ys.ravel()))
-    for x, y, yaw in poses:
-        c, s = math.cos(yaw), math.sin(yaw)
-        pts = np.column_stack((x + c * body[:, 0] - s * body[:, 1], y + s * body[:, 0] + c * body[:, 1]))
-        mx, my, _ = g.world_to_cells(pts)
-        assert not (g.static[my, mx] == 254).any(), (x, y, yaw)
+    assert_no_collision(poses, g)
 
 
 def test_no_valid_control_when_a_wall_cuts_the_local_window() -> None:

@@ -118,19 +118,8 @@ def heading_reversals(poses, min_step: float = 0.03) -> int:
     return int((np.diff(signs) != 0).sum())
 
 
-def assert_no_collision(poses, g: Costmap) -> None:
-    """The body (unpadded footprint, sampled every 1 cm) never enters a wall cell."""
-    xs, ys = np.meshgrid(np.arange(-0.105, 0.0411, 0.01), np.arange(-0.105, 0.1051, 0.01))
-    body = np.column_stack((xs.ravel(), ys.ravel()))
-    for x, y, yaw in poses:
-        c, s = math.cos(yaw), math.sin(yaw)
-        pts = np.column_stack((x + c * body[:, 0] - s * body[:, 1], y + s * body[:, 0] + c * body[:, 1]))
-        mx, my, _ = g.world_to_cells(pts)
-        assert not (g.static[my, mx] == 254).any(), (x, y, yaw)
-
-
 @pytest.mark.parametrize("corridor", [0.6, 0.7, 0.8])
-def test_burger_threads_a_serpentine_maze(corridor: float) -> None:
+def test_burger_threads_a_serpentine_maze(corridor: float, assert_no_collision) -> None:
     """Issue 7 (b): at 0.6 m the robot used to cut the wall tips at the U-turns with its side, wedge
     itself and back out and in until move_base's oscillation watch gave up."""
     occ = maze(corridor)
@@ -145,7 +134,7 @@ def test_burger_threads_a_serpentine_maze(corridor: float) -> None:
 
 
 @pytest.mark.parametrize("start", [(0.4, 0.35, 0.3), (0.4, 0.45, -0.3)])
-def test_burger_keeps_straight_in_a_0_6_m_corridor(start) -> None:
+def test_burger_keeps_straight_in_a_0_6_m_corridor(start, assert_no_collision) -> None:
     """A 4 m straight corridor 0.6 m wide, started off the centre line and askew: the robot settles
     on the plan (navfn's centre line) without weaving from side to side."""
     occ = np.zeros((16, 90), np.int8)
@@ -181,7 +170,7 @@ def test_burger_rounds_the_wall_tip_of_the_seed_1_demo_maze(tmp_path) -> None:
 
 
 @pytest.mark.parametrize("seed", [2, 3])
-def test_burger_leaves_its_start_in_the_seed_2_and_3_demo_mazes(seed: int, tmp_path) -> None:
+def test_burger_leaves_its_start_in_the_seed_2_and_3_demo_mazes(seed: int, tmp_path, assert_no_collision) -> None:
     """Issue 7 (a): the demo's turtle_1, start to first goal, scene seeds 2 and 3.
 
     Seed 2: navfn's plan squeezes through a 0.2 m gap (costmap_2d's inscribed radius is the
