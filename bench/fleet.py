@@ -35,11 +35,14 @@ import time
 from typing import Dict, List, Tuple
 
 import numpy as np
+import yaml
 
 from nimblenav.mapping.map_files import write_map
 
 HZ = os.sysconf("SC_CLK_TCK")
-CONTROLLER_FREQUENCY = 10.0  # config/move_base_params.yaml
+# the shipped move_base parameters the robots run with (launch/include/navigation.launch)
+with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "config", "move_base_params.yaml")) as _f:
+    CONTROLLER_FREQUENCY = float(yaml.safe_load(_f)["controller_frequency"])
 #: Command-line needles of the nodes whose CPU is reported separately (simulator: the whole fleet's).
 NODE_KINDS = ("move_base", "fake_localization", "simulator")
 
@@ -232,7 +235,7 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
                 "cpu_total_pct": 100.0 * (all1 - all0) / wall, "reached": reached, "aborted": aborted,
                 "sim_s": sim_s, "driven_m": float(np.mean(driven)),
                 "speed": float(np.mean(driven)) / sim_s if sim_s > 0 else float("nan"),
-                # of the control cycles the fleet would run at the shipped 10 Hz
+                # of the control cycles the fleet would run at the shipped controller_frequency
                 "late_pct": 100.0 * late[0] / max(1.0, n * CONTROLLER_FREQUENCY * sim_s)}
     finally:
         log.close()
