@@ -21,7 +21,31 @@ if(CATKIN_ENABLE_TESTING)
   # Every integration suite under test/rostest is registered; adding a .test file is enough.
   file(GLOB NIMBLENAV_ROSTESTS CONFIGURE_DEPENDS RELATIVE ${PROJECT_SOURCE_DIR}
     ${PROJECT_SOURCE_DIR}/test/rostest/*.test)
+  list(REMOVE_ITEM NIMBLENAV_ROSTESTS test/rostest/stage_real_time.test)  # needs stage_ros: below
   foreach(rostest_file ${NIMBLENAV_ROSTESTS})
     add_rostest(${rostest_file})
   endforeach()
+
+  # The suites that drive robots run again on the paper's stack (real move_base, map_server and
+  # fake_localization on Stage) where it is installed: Noetic's apt packages, or on Debian 12
+  # ./setup.sh --upstream. Their results are named <suite>__nav_ros__sim_stage.xml etc.
+  find_package(move_base QUIET)
+  find_package(map_server QUIET)
+  find_package(fake_localization QUIET)
+  find_package(stage_ros QUIET)
+  if(move_base_FOUND AND map_server_FOUND AND fake_localization_FOUND AND stage_ros_FOUND)
+    message(STATUS "nimblenav: the real navigation stack and stage_ros are installed: "
+                   "robot-driving suites run on both stacks")
+    foreach(suite multi_turtle dispatcher_own_goals dispatcher_pool dispatcher_obstacle_stack
+                  dispatcher_agent_lost_stack dispatcher_refused_stack demo_end_to_end)
+      add_rostest(test/rostest/${suite}.test ARGS nav:=ros sim:=stage)
+    endforeach()
+    # each stack with the other's simulator, once
+    add_rostest(test/rostest/dispatcher_own_goals.test ARGS nav:=ros sim:=lite)
+    add_rostest(test/rostest/dispatcher_own_goals.test ARGS nav:=lite sim:=stage)
+    add_rostest(test/rostest/stage_real_time.test)
+  else()
+    message(STATUS "nimblenav: real navigation stack or stage_ros not installed: "
+                   "suites run on the stand-ins only (./setup.sh --upstream builds them)")
+  endif()
 endif()

@@ -5,6 +5,11 @@
 # catkin_make run_tests / catkin_test_results. Exits non-zero on any failure or on zero tests.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+# The real stack is tested too where its sources lie beside the checkout (CI's ../shared/upstream)
+# or NIMBLENAV_UPSTREAM=1 asks for it; a build already cached is overlaid either way (setup.sh).
+if [ -z "${NIMBLENAV_UPSTREAM_SRC:-}" ] && [ -f "$ROOT/../shared/upstream/SHA256SUMS" ]; then
+  export NIMBLENAV_UPSTREAM=1 NIMBLENAV_UPSTREAM_SRC="$(cd "$ROOT/../shared/upstream" && pwd)"
+fi
 "$ROOT/setup.sh"
 set +u; . "$ROOT/env.sh"; set -u
 cd "$ROOT"

@@ -2,8 +2,18 @@
 # One setup path for every NimbleNav command: system packages, a virtual environment with
 # pinned requirements, and a catkin workspace in .ws/ with this repository linked into src/.
 # Idempotent: a second run only checks stamps and re-runs catkin_make (seconds).
-# Usage: ./setup.sh            (then: source env.sh)
+# Usage: ./setup.sh [--upstream]   (then: source env.sh)
+#   --upstream (or NIMBLENAV_UPSTREAM=1): on Debian 12 also build the real navigation stack, Stage
+#   and stage_ros (setup-upstream.sh; sources from NIMBLENAV_UPSTREAM_SRC or their repositories).
+#   Once built, every later ./setup.sh overlays that build, and nav:=auto picks it.
 set -euo pipefail
+for arg in "$@"; do
+  case "$arg" in
+    --upstream) NIMBLENAV_UPSTREAM=1 ;;
+    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    *) printf '[nimblenav setup] ERROR: unknown option %s (try --help)\n' "$arg" >&2; exit 2 ;;
+  esac
+done
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 VENV="${NIMBLENAV_VENV:-$ROOT/.venv}"
@@ -95,8 +105,31 @@ for entry in "$ROOT"/* "$ROOT"/.[!.]*; do
   [ -e "$entry" ] && ln -sfn "$entry" "$PKG/$name"
 done
 [ "$PLATFORM" = noetic-focal ] && set +u && . /opt/ros/noetic/setup.bash && set -u
+
+# --- the real stack on Debian 12 (Noetic's comes from apt above) ------------------------------
+UPSTREAM_LINK="$WS/upstream.bash"  # env.sh sources it: the overlay of the upstream build
+rm -f "$UPSTREAM_LINK"
+if [ "$PLATFORM" = debian12 ]; then
+  . "$ROOT/upstream.env"
+  if [ "${NIMBLENAV_UPSTREAM:-0}" = 1 ]; then
+    "$ROOT/setup-upstream.sh" >/dev/null || die "the upstream build failed (see above)"
+  fi
+  UPSTREAM_SETUP="$(nimblenav_upstream_dir)/setup.bash"
+  if [ -f "$(nimblenav_upstream_dir)/.complete" ]; then
+    log "overlaying the upstream navigation stack and stage_ros: $UPSTREAM_SETUP"
+    mkdir -p "$WS"
+    printf '. "%s"\n' "$UPSTREAM_SETUP" > "$UPSTREAM_LINK"
+    set +u; . "$UPSTREAM_SETUP"; set -u
+  else
+    log "no upstream build: nav:=auto uses NimbleNav's stand-ins (./setup.sh --upstream builds the real stack)"
+  fi
+elif [ "${NIMBLENAV_UPSTREAM:-0}" = 1 ]; then
+  log "--upstream: on Noetic the apt packages are the real stack (installed above where available)"
+fi
+
 log "building catkin workspace $WS"
 export PATH="$VENV/bin:$PATH"
-( cd "$WS" && catkin_make -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=ON \
+# --force-cmake: the rostest list depends on which real packages are overlaid (CMakeLists.txt)
+( cd "$WS" && catkin_make --force-cmake -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=ON \
     > "$WS/catkin_make.log" 2>&1 ) || { tail -n 40 "$WS/catkin_make.log" >&2; die "catkin_make failed (full log: $WS/catkin_make.log)"; }
 log "ready: source $ROOT/env.sh"

@@ -21,11 +21,13 @@
   <arg name="image" default="" doc="overhead image: if set, the map is generated from it first (overrides map:=)"/>
   <arg name="method" default="controlled" doc="segmentation for image:=, controlled | unet"/>
   <arg name="map_args" default="" doc="extra generate_map options for image:= (e.g. --scale ..., --checkpoint ...)"/>
-  <arg name="nav" default="auto" doc="ros | lite | auto (ros if move_base, map_server and fake_localization are installed)"/>
+  <arg name="nav" default="auto" doc="ros | lite | auto (ros if move_base, map_server and fake_localization are installed; on Debian 12 ./setup.sh --upstream builds them)"/>
   <arg name="sim" default="lite" doc="lite (NimbleNav's simulator) | stage (stage_ros) | none (real robots)"/>
   <arg name="rviz" default="$(eval optenv('DISPLAY', '') != '')" doc="true | false (default: true when there is a display)"/>
   <arg name="stage_gui" default="false"/>
   <arg name="config_dir" default="" doc="navigation YAMLs (default: this package's config/)"/>
+  <arg name="check_installed" default="true"
+       doc="false: write the fleet even where nav:=ros / sim:=stage are not installed here (to run it elsewhere)"/>
   <arg name="use_sim_time" default="$(eval sim != 'none')" doc="both simulators publish /clock"/>
   <arg name="out_dir" default="$(eval optenv('ROS_HOME', env('HOME') + '/.ros') + '/nimblenav')"
        doc="where the generated map, fleet launch, rviz config and stage world go"/>
@@ -42,7 +44,7 @@
        concurrent launches apart; files older than a day are pruned). -->
   <arg name="_fleet" value="$(arg out_dir)/$(anon fleet).launch"/>
   <param name="/nimblenav/fleet"
-         command="$(find nimblenav)/scripts/expand_fleet --out '$(arg _fleet)' --robots '$(arg robots)' --num-robots $(arg num_robots) --map '$(arg _map)' --nav $(arg nav) --sim $(arg sim) --rviz $(arg rviz) --stage-gui $(arg stage_gui) --config-dir '$(arg config_dir)'"/>
+         command="$(find nimblenav)/scripts/expand_fleet --out '$(arg _fleet)' --robots '$(arg robots)' --num-robots $(arg num_robots) --map '$(arg _map)' --nav $(arg nav) --sim $(arg sim) --rviz $(arg rviz) --stage-gui $(arg stage_gui) --config-dir '$(arg config_dir)' --check-installed $(arg check_installed)"/>
 
   <!-- 3. Map server, simulator, one robot.launch per robot, rviz. -->
   <include file="$(arg _fleet)"/>

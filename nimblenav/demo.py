@@ -505,6 +505,8 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: Gener
                 "m_per_px": generated.scale.m_per_px, "scale_source": generated.scale.source,
                 "summary": generated.summary()},
         "nav": nav,
+        "sim": opts.sim,
+        "stack": stack_label(nav, opts.sim),
         "robots": robots,
         "dispatcher_exit_code": dispatcher_code,
         "mission": dict(mission_summary) if mission_summary is not None else None,
@@ -591,10 +593,18 @@ def _json_default(value: Any) -> Any:
     return str(value)
 
 
+def stack_label(nav: str, sim: str) -> str:
+    """Which navigation stack and simulator ran, in words (summary, log and picture say it)."""
+    navs = {"ros": "real move_base (navfn + TrajectoryPlannerROS)", "lite": "NimbleNav's move_base stand-in"}
+    sims = {"stage": "Stage", "lite": "NimbleNav's simulator", "none": "real robots"}
+    return f"{navs.get(nav, nav or '?')} on {sims.get(sim, sim)}"
+
+
 def headline(summary: Mapping[str, Any]) -> str:
-    """One line: how many goals were reached by how many robots, and the verdict."""
+    """One line: how many goals were reached by how many robots, on which stack, and the verdict."""
     mission = summary.get("mission") or {}
     total, ok = mission.get("goals_total", 0), mission.get("goals_succeeded", 0)
     verdict = "SUCCEEDED" if summary.get("succeeded") else "FAILED"
     return (f"NimbleNav demo {verdict}: {ok}/{total} goals, {len(summary.get('robots', {}))} robots"
-            + (f", {mission.get('wall_s')} s" if mission.get("wall_s") is not None else ""))
+            + (f", {mission.get('wall_s')} s" if mission.get("wall_s") is not None else "")
+            + (f" - {summary['stack']}" if summary.get("stack") else ""))

@@ -243,14 +243,38 @@ def xacro_command(finder: Optional[Callable[[str], bool]] = None) -> str:
     return "xacro"
 
 
-def resolve_nav(nav: str, finder: Optional[Callable[[str], bool]] = None) -> str:
-    """``auto`` -> ``ros`` if every real navigation package is installed, else ``lite``."""
-    if nav in NAV_STACKS:
-        return nav
-    if nav != "auto":
+#: What to do where the real stack is missing (Debian 12 builds it; Noetic installs it by apt).
+UPSTREAM_HINT = ("run ./setup.sh --upstream (Debian 12: builds the upstream sources) or, on Ubuntu "
+                 "20.04 + Noetic, apt-get install {apt}; then source env.sh")
+
+
+def resolve_nav(nav: str, finder: Optional[Callable[[str], bool]] = None, check: bool = True) -> str:
+    """``auto`` -> ``ros`` if every real navigation package is installed, else ``lite``.
+
+    An explicit ``ros`` whose packages are missing is an error naming how to get them (with
+    ``check=False``, e.g. to write a launch file for another computer, it is taken as asked).
+    """
+    if nav not in NAV_STACKS + ("auto",):
         raise FleetError(f"nav must be one of ros, lite, auto; got {nav!r}")
+    if nav == "lite" or (nav == "ros" and not check):
+        return nav
     find = finder or _rospkg_finder
-    return "ros" if all(find(p) for p in REAL_NAV_PACKAGES) else "lite"
+    missing = [p for p in REAL_NAV_PACKAGES if not find(p)]
+    if nav == "auto":
+        return "lite" if missing else "ros"
+    if missing:
+        apt = " ".join("ros-noetic-" + p.replace("_", "-") for p in missing)
+        raise FleetError(f"nav:=ros needs {', '.join(missing)}, not found: " + UPSTREAM_HINT.format(apt=apt))
+    return nav
+
+
+def check_simulator(sim: str, finder: Optional[Callable[[str], bool]] = None) -> None:
+    """``sim:=stage`` needs stage_ros: an error naming how to get it where it is missing."""
+    if sim not in SIMULATORS:
+        raise FleetError(f"sim must be one of {', '.join(SIMULATORS)}; got {sim!r}")
+    if sim == "stage" and not (finder or _rospkg_finder)("stage_ros"):
+        raise FleetError("sim:=stage needs stage_ros, not found: "
+                         + UPSTREAM_HINT.format(apt="ros-noetic-stage-ros"))
 
 
 def parse_bool(text: Any, what: str) -> bool:
@@ -437,9 +461,13 @@ def render_rviz(robots: Sequence[RobotSpec], layout: RvizLayout, sim: str = "lit
     return header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=False, width=10**6)
 
 
-def render_stage_world(robots: Sequence[RobotSpec], occ: OccupancyMap) -> str:
+def render_stage_world(robots: Sequence[RobotSpec], occ: OccupancyMap, gui: bool = True) -> str:
     """A stage world for stageros: the map image as floorplan, one Burger-sized diff-drive
-    ``position`` per robot (named after it, for ``stageros -u``) with a 360-beam LDS-01 ranger."""
+    ``position`` per robot (named after it, for ``stageros -u``) with a 360-beam LDS-01 ranger.
+
+    ``speedup 1``: Stage's GUI holds the world to real time (what nimblenav's ``stage`` node
+    relies on without a display). With ``gui=False`` nobody sees the window (it runs on a private
+    Xvfb), so it is drawn small, without sensor data: software GL costs CPU per pixel."""
     if occ.spec is None:
         raise FleetError("stage needs the map's image file: load the map with read_map()")
     w_m, h_m = occ.width * occ.resolution, occ.height * occ.resolution
@@ -473,7 +501,9 @@ def render_stage_world(robots: Sequence[RobotSpec], occ: OccupancyMap) -> str:
         ")",
         f"resolution {occ.resolution:g}",
         "interval_sim 100",
-        f"window( size [ 800 800 ] center [ {cx:.3f} {cy:.3f} ] scale {max(5.0, 700 / max(w_m, h_m)):.1f} )",
+        "speedup 1.000",
+        (f"window( size [ 800 800 ] center [ {cx:.3f} {cy:.3f} ] scale {max(5.0, 700 / max(w_m, h_m)):.1f} )"
+         if gui else f"window( size [ 64 64 ] center [ {cx:.3f} {cy:.3f} ] scale 1.0 show_data 0 )"),
         f"floorplan( name \"map\" bitmap \"{occ.spec.image}\" size [ {w_m:.3f} {h_m:.3f} 0.5 ] "
         f"pose [ {cx:.3f} {cy:.3f} 0 0 ] )",
     ]
@@ -501,12 +531,17 @@ def prune_old(out_dir: str, max_age_s: float = 86400.0) -> None:
 
 def expand(out: str, robots_file: str = "", num_robots: int = 2, map_yaml: str = "",
            nav: str = "auto", sim: str = "lite", rviz: bool = False, stage_gui: bool = False,
-           config_dir: str = "", finder: Optional[Callable[[str], bool]] = None) -> Dict[str, Any]:
+           config_dir: str = "", finder: Optional[Callable[[str], bool]] = None,
+           check_installed: bool = True) -> Dict[str, Any]:
     """Write ``out`` (launch XML) plus ``<out stem>.rviz`` and, for stage, ``<out stem>.world``.
 
+    ``check_installed``: refuse ``nav:=ros`` / ``sim:=stage`` where their packages are missing
+    here (off to write a launch file for another computer).
     Returns a summary (file names, resolved nav, robots) for the ``/nimblenav/fleet`` parameter.
     """
-    if sim not in SIMULATORS:
+    if check_installed:
+        check_simulator(sim, finder)
+    elif sim not in SIMULATORS:
         raise FleetError(f"sim must be one of {', '.join(SIMULATORS)}; got {sim!r}")
     if not map_yaml:
         raise FleetError("a map YAML is needed (map:=...), or an overhead image (image:=...)")
@@ -517,7 +552,7 @@ def expand(out: str, robots_file: str = "", num_robots: int = 2, map_yaml: str =
             check_poses(occ, robots)
     else:
         robots = place_robots(occ, num_robots)
-    cfg = FleetConfig(robots=robots, map_yaml=os.path.abspath(map_yaml), nav=resolve_nav(nav, finder),
+    cfg = FleetConfig(robots=robots, map_yaml=os.path.abspath(map_yaml), nav=resolve_nav(nav, finder, check_installed),
                       sim=sim, rviz=rviz, stage_gui=stage_gui,
                       config_dir=os.path.abspath(config_dir) if config_dir else "",
                       xacro=xacro_command(finder))
@@ -528,7 +563,7 @@ def expand(out: str, robots_file: str = "", num_robots: int = 2, map_yaml: str =
     prune_old(os.path.dirname(stem))
     atomic_write_text(rviz_path, render_rviz(robots, rviz_layout(occ), sim))
     if world_path:
-        atomic_write_text(world_path, render_stage_world(robots, occ))
+        atomic_write_text(world_path, render_stage_world(robots, occ, gui=stage_gui))
     atomic_write_text(out, render_fleet_launch(cfg, rviz_path, world_path))
     return {"launch": os.path.abspath(out), "rviz": rviz_path, "stage_world": world_path,
             "nav": cfg.nav, "sim": sim, "map": cfg.map_yaml,
@@ -548,6 +583,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p.add_argument("--rviz", default="false", help="include rviz (true/false)")
     p.add_argument("--stage-gui", default="false", help="show stage's window (true/false)")
     p.add_argument("--config-dir", default="", help="navigation YAMLs (default: the package's config/)")
+    p.add_argument("--check-installed", default="true",
+                   help="refuse nav ros / sim stage where they are not installed here (true/false)")
     return p.parse_args(list(argv))
 
 
@@ -556,7 +593,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
         summary = expand(args.out, args.robots, args.num_robots, args.map, args.nav, args.sim,
-                         parse_bool(args.rviz, "--rviz"), parse_bool(args.stage_gui, "--stage-gui"), args.config_dir)
+                         parse_bool(args.rviz, "--rviz"), parse_bool(args.stage_gui, "--stage-gui"), args.config_dir,
+                         check_installed=parse_bool(args.check_installed, "--check-installed"))
     except (FleetError, ValueError) as exc:  # MapFileError is a ValueError
         sys.stderr.write(f"expand_fleet: {exc}\n")
         sys.exit(2)

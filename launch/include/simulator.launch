@@ -2,7 +2,8 @@
 <!-- The simulated world, ONE node for every robot (as stage_ros is):
        sim:=lite   NimbleNav's simulator (pkg nimblenav, type simulator)
        sim:=stage  stage_ros's stageros on a generated world (-u: topics and frames named after
-                   the models, i.e. the robots' namespaces)
+                   the models, i.e. the robots' namespaces), through nimblenav's `stage`, which
+                   keeps it paced to real time without a display (its GUI on a private Xvfb)
        sim:=none   nothing: real robots bring their own drivers (odom, scan, joint_states, tf).
      Per robot, either simulator gives <ns>/odom, <ns>/base_pose_ground_truth, a laser scan,
      tf <ns>/odom -> <ns>/base_footprint and subscribes <ns>/cmd_vel. -->
@@ -18,7 +19,7 @@
     <rosparam param="robots" subst_value="true">$(arg robots)</rosparam>
   </node>
 
-  <node if="$(eval sim == 'stage')" pkg="stage_ros" type="stageros" name="stageros"
+  <node if="$(eval sim == 'stage')" pkg="nimblenav" type="stage" name="stageros"
         args="$(eval ('' if stage_gui else '-g ') + '-u ' + stage_world)">
     <param name="base_watchdog_timeout" value="0.2"/>
   </node>

@@ -533,8 +533,7 @@ def _run_stack(opts: demo.DemoOptions, image, image_info, generated, occ, plans,
         fleet = master.getParam("/nimblenav/fleet")  # expand_fleet's YAML summary, as text
         fleet = yaml.safe_load(fleet) if isinstance(fleet, str) else fleet
         nav = str(fleet.get("nav", "")) if isinstance(fleet, dict) else ""
-        LOG.info("   navigation stack: %s (%s), simulator: %s", nav or "?",
-                 "NimbleNav's stand-ins" if nav == "lite" else "Noetic's move_base etc.", opts.sim)
+        LOG.info("   stack: %s", demo.stack_label(nav, opts.sim))
         rospy.init_node("run_demo", disable_signals=True)
         recorder = Recorder([p.name for p in plans])
         step(5, "waiting for the map server, the simulator and each robot's localisation")

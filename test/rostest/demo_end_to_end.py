@@ -18,6 +18,7 @@ from typing import List, Optional
 import cv2
 import rosgraph
 import roslib.packages
+import rospy
 import rostest
 
 PKG = "nimblenav"
@@ -92,7 +93,9 @@ class DemoEndToEnd(unittest.TestCase):
 
     def test_2_demo_reaches_every_goal(self) -> None:
         out = os.path.join(self.out, "demo")
-        proc = self.run_demo("--out", out, "--goals-per-robot", "1", "--startup-timeout", "120")
+        nav, sim = rospy.get_param("~nav", "lite"), rospy.get_param("~sim", "lite")
+        proc = self.run_demo("--out", out, "--goals-per-robot", "1", "--startup-timeout", "120",
+                             "--nav", nav, "--sim", sim)
         self.assertEqual(proc.returncode, 0, f"run_demo failed:\n{proc.stdout[-4000:]}")
         self.assertIn("SUCCEEDED", proc.stdout)
         for step in range(1, 9):
@@ -101,6 +104,7 @@ class DemoEndToEnd(unittest.TestCase):
         with open(os.path.join(out, "summary.json"), encoding="utf-8") as handle:
             summary = json.load(handle)
         self.assertTrue(summary["succeeded"])
+        self.assertEqual((summary["nav"], summary["sim"]), (nav, sim))  # the stack that ran, as asked
         self.assertEqual(summary["exit_code"], 0)
         self.assertEqual(summary["failures"], [])
         self.assertEqual(summary["dispatcher_exit_code"], 0)
@@ -136,4 +140,5 @@ class DemoEndToEnd(unittest.TestCase):
 
 
 if __name__ == "__main__":
+    rospy.init_node("demo_end_to_end", anonymous=True)  # for its ~nav / ~sim parameters
     rostest.rosrun(PKG, "demo_end_to_end", DemoEndToEnd)

@@ -114,9 +114,22 @@ def test_resolve_nav() -> None:
     assert lg.resolve_nav("auto", lambda pkg: True) == "ros"
     assert lg.resolve_nav("auto", lambda pkg: pkg != "fake_localization") == "lite"
     assert lg.resolve_nav("lite", lambda pkg: True) == "lite"
-    assert lg.resolve_nav("ros", lambda pkg: False) == "ros"  # explicit wins: the user asked for it
+    assert lg.resolve_nav("ros", lambda pkg: True) == "ros"
+    # asked for but not installed: the error names the package and how to get it
+    with pytest.raises(lg.FleetError, match=r"nav:=ros needs map_server.*setup.sh --upstream.*ros-noetic-map-server"):
+        lg.resolve_nav("ros", lambda pkg: pkg != "map_server")
+    assert lg.resolve_nav("ros", lambda pkg: False, check=False) == "ros"  # a launch file for elsewhere
     with pytest.raises(lg.FleetError, match="nav must be one of"):
         lg.resolve_nav("nav2")
+
+
+def test_check_simulator() -> None:
+    lg.check_simulator("stage", lambda pkg: pkg == "stage_ros")
+    lg.check_simulator("lite", lambda pkg: False)
+    with pytest.raises(lg.FleetError, match=r"sim:=stage needs stage_ros.*setup.sh --upstream"):
+        lg.check_simulator("stage", lambda pkg: pkg != "stage_ros")
+    with pytest.raises(lg.FleetError, match="sim must be one of"):
+        lg.check_simulator("gazebo")
 
 
 def test_parse_bool() -> None:
@@ -210,6 +223,9 @@ def test_stage_world(tmp_path) -> None:
     assert "size [ 4.000 3.000 0.5 ] pose [ 1.000 2.000 0 0 ]" in text
     assert 'burger( pose [ 0.000 1.000 0 90.00 ] name "turtle_0"' in text  # stage yaw in degrees
     assert "samples 360" in text and "range [ 0.12 3.5 ]" in text
+    assert "speedup 1.000" in text and "window( size [ 800 800 ]" in text  # paced by the GUI
+    headless = lg.render_stage_world([lg.RobotSpec("turtle_0", 0.0, 1.0)], occ, gui=False)
+    assert "speedup 1.000" in headless and "window( size [ 64 64 ]" in headless and "show_data 0" in headless
 
 
 def test_expand_writes_files_and_resolves_nav(tmp_path) -> None:
@@ -222,7 +238,12 @@ def test_expand_writes_files_and_resolves_nav(tmp_path) -> None:
     with pytest.raises(lg.FleetError, match="sim must be one of"):
         lg.expand(str(out), map_yaml=ROOM, sim="gazebo")
     with pytest.raises(lg.FleetError, match="a map YAML is needed"):
-        lg.expand(str(out))
+        lg.expand(str(out), finder=lambda pkg: True)
+    with pytest.raises(lg.FleetError, match="sim:=stage needs stage_ros"):
+        lg.expand(str(out), map_yaml=ROOM, sim="stage", finder=lambda pkg: False)
+    summary = lg.expand(str(out), map_yaml=ROOM, nav="ros", sim="stage", finder=lambda pkg: False,
+                        check_installed=False)
+    assert (summary["nav"], summary["sim"]) == ("ros", "stage")
 
 
 def test_cli_exit_code_on_bad_input(tmp_path, capsys) -> None:

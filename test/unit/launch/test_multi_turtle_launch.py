@@ -30,6 +30,8 @@ def config_dir() -> str:
 
 
 def load(tmp_path, config_dir: str, **args: str) -> roslaunch.config.ROSLaunchConfig:
+    # check_installed:=false: loading must not depend on which stacks this machine has built
+    args.setdefault("check_installed", "false")
     argv = [f"{k}:={v}" for k, v in args.items()] + [f"out_dir:={tmp_path}"]
     if config_dir:
         argv.append(f"config_dir:={config_dir}")
@@ -72,7 +74,8 @@ def test_every_combination(tmp_path, config_dir: str, nav: str, sim: str) -> Non
         assert [r["name"] for r in param(cfg, "/simulator/robots")] == ["turtle_0", "turtle_1"]
     elif sim == "stage":
         st = sims["/stageros"]
-        assert (list(sims), st.package, st.type) == (["/stageros"], "stage_ros", "stageros")
+        # stage_ros's stageros, through nimblenav's stage (paced to real time without a display)
+        assert (list(sims), st.package, st.type) == (["/stageros"], "nimblenav", "stage")
         world = st.args.split()[-1]
         assert "-u" in st.args.split() and "-g" in st.args.split()
         with open(world, encoding="utf-8") as handle:
