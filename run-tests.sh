@@ -46,6 +46,27 @@ if [ "$results_rc" -ne 0 ] || [ -z "$total" ] || [ "$total" -eq 0 ]; then
   echo "rostest suites failed or ran no test (log: $WS/run_tests.log)"
   exit 1
 fi
+# Which stack each rostest result ran on (add_rostest ARGS name the real-stack runs <suite>__nav_ros__sim_stage.xml)
+python - "$WS/build/test_results" <<'PY'
+import glob, os, sys, xml.etree.ElementTree as ET
+groups = {}
+for path in glob.glob(os.path.join(sys.argv[1], "*", "rostest-*.xml")):
+    name = os.path.basename(path)
+    stack = "stand-ins (nav:=lite sim:=lite)"
+    if "__nav_" in name or "__sim_" in name:
+        args = name[:-4].split("__")[1:]
+        stack = " ".join(a.replace("_", ":=", 1) for a in args)
+    elif name.startswith("rostest-test_rostest_stage_real_time"):
+        stack = "nav:=ros sim:=stage"
+    root = ET.parse(path).getroot()
+    suites = [root] if root.tag == "testsuite" else root.findall("testsuite")
+    g = groups.setdefault(stack, [0, 0, 0])
+    g[0] += 1
+    g[1] += sum(int(s.get("tests", 0)) for s in suites)
+    g[2] += sum(int(s.get("failures", 0)) + int(s.get("errors", 0)) for s in suites)
+for stack, (files, tests, bad) in sorted(groups.items()):
+    print(f"rostest on {stack}: {files} suites, {tests} results, {bad} failed")
+PY
 unit="$(sed -n 's/^=* \([0-9]*\) passed.*/\1/p' "$ROOT/.ws/pytest.log" | tail -n 1)"
 printf '\nAll NimbleNav tests passed: %s unit tests (pytest), %s rostest results.\n' "${unit:-0}" "$total"
 echo "tests: $(( ${unit:-0} + total )) passed, 0 failed"

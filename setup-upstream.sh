@@ -20,6 +20,10 @@ die() { printf '[nimblenav upstream] ERROR: %s\n' "$*" >&2; exit 1; }
 
 . "$ROOT/upstream.env"
 CACHE="$(nimblenav_upstream_dir)"
+if [ -n "${NIMBLENAV_UPSTREAM_SRC:-}" ]; then
+  [ -d "$NIMBLENAV_UPSTREAM_SRC" ] || die "NIMBLENAV_UPSTREAM_SRC=$NIMBLENAV_UPSTREAM_SRC is not a folder"
+  NIMBLENAV_UPSTREAM_SRC="$(cd "$NIMBLENAV_UPSTREAM_SRC" && pwd)"
+fi
 
 if [ -f "$CACHE/.complete" ]; then
   log "already built: $CACHE"

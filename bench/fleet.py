@@ -2,7 +2,9 @@
 
 For N = 2, 4, 8 (``--robots``): a generated 10 x 6 m room with pillars (0.05 m cells), one
 ``map_server``, the ``simulator`` (target real-time factor ``--rtf``, sim time) and per robot
-``fake_localization`` + ``move_base`` (the shipped YAML, via launch/include/navigation.launch).
+``fake_localization`` + ``move_base`` (the shipped YAML, via launch/include/navigation.launch): the
+stand-ins by default, the real map_server, fake_localization and move_base (navfn +
+TrajectoryPlannerROS) with ``--nav ros``, both side by side in one run with ``--nav ros lite``.
 Robots start in a column on the left and shuttle between their start and a mirrored goal on the
 right, so their paths cross (the room is crowded at 8: expect waiting and detours). Each N runs
 in its own ROS master (a worker subprocess) for
@@ -18,7 +20,10 @@ Stage + fake_localization stack; every message becomes one ``map -> odom`` tf th
 listener of every robot receives). ``--idle`` sends no goals: the cost of sensing, costmaps and
 tf alone. ``--rtf 0.5`` halves the CPU each sim second needs: the same fleet with CPU to spare,
 the baseline for the mean speed. Last line:
-``fleet: rtf_2=... rtf_4=... rtf_8=... cpu_per_robot_pct=...`` (CPU per robot at the largest N).
+``fleet: rtf_2=... rtf_4=... rtf_8=... cpu_per_robot_pct=...`` (CPU per robot at the largest N);
+with any other ``--nav`` than the default ``lite`` alone, one ``fleet[nav=<stack>]: ...`` line per
+stack instead, in the order given (the CPU needles ``move_base`` and ``fake_localization`` match the
+real nodes' command lines as well as the stand-ins').
 Target (issue 7): 8 robots navigating at real-time factor >= 1.0 on 2 cores.
 """
 from __future__ import annotations
@@ -59,19 +64,24 @@ def room(n: int) -> Tuple[np.ndarray, List[Tuple[float, float, float]], List[Tup
     return occ, starts, goals
 
 
-def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: float, gt_rate: float = 10.0) -> str:
+def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: float, gt_rate: float = 10.0,
+               nav: str = "lite") -> str:
+    """The fleet's launch file; ``nav`` ros: the real map_server, fake_localization and move_base."""
+    pkg = {name: name if nav == "ros" else "nimblenav" for name in ("map_server", "fake_localization")}
     robots = "\n".join(f"        - {{name: turtle_{i}, x: {x}, y: {y}, yaw: {yaw}}}"
                        for i, (x, y, yaw) in enumerate(starts))
     groups = "\n".join(f"""  <group ns="turtle_{i}">
-    <node pkg="nimblenav" type="fake_localization" name="fake_localization">
+    <node pkg="{pkg['fake_localization']}" type="fake_localization" name="fake_localization">
       <param name="odom_frame_id" value="turtle_{i}/odom"/>
       <param name="base_frame_id" value="turtle_{i}/base_footprint"/>
     </node>
-    <include file="$(find nimblenav)/launch/include/navigation.launch"><arg name="name" value="turtle_{i}"/></include>
+    <include file="$(find nimblenav)/launch/include/navigation.launch">
+      <arg name="name" value="turtle_{i}"/><arg name="nav" value="{nav}"/>
+    </include>
   </group>""" for i in range(len(starts)))
     return f"""<launch>
   <param name="/use_sim_time" value="true"/>
-  <node pkg="nimblenav" type="map_server" name="map_server" args="{map_yaml}"/>
+  <node pkg="{pkg['map_server']}" type="map_server" name="map_server" args="{map_yaml}"/>
   <node pkg="nimblenav" type="simulator" name="simulator">
     <rosparam>
       robots:
@@ -122,7 +132,8 @@ def cpu_seconds(pids: List[int], needle: str) -> float:
     return total
 
 
-def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: float = 10.0) -> Dict[str, float]:
+def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: float = 10.0,
+           nav: str = "lite") -> Dict[str, float]:
     """One fleet size in its own master; returns the measured figures."""
     with socket.socket() as s:
         s.bind(("localhost", 0))
@@ -133,7 +144,7 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
     _, map_yaml = write_map(os.path.join(tmp, "room"), occ, 0.05)
     launch = os.path.join(tmp, "fleet.launch")
     with open(launch, "w") as f:
-        f.write(launch_xml(map_yaml, starts, rtf, gt_rate))
+        f.write(launch_xml(map_yaml, starts, rtf, gt_rate, nav))
     log = open(os.path.join(tmp, "roslaunch.log"), "w")  # noqa: SIM115 (closed in finally)
     proc = subprocess.Popen(["roslaunch", "-p", str(port), launch], stdout=log, stderr=subprocess.STDOUT,
                             start_new_session=True)
@@ -256,32 +267,43 @@ def main() -> None:
                          "fake_localization stack runs; each message becomes one map -> odom tf for every listener")
     ap.add_argument("--idle", action="store_true",
                     help="send no goals: the cost of sensing, costmaps and tf alone (a profiling baseline)")
+    ap.add_argument("--nav", nargs="+", choices=("ros", "lite"), default=["lite"],
+                    help="navigation stack(s): NimbleNav's stand-ins (lite, the default), the real map_server, "
+                         "fake_localization and move_base (ros), or both side by side (--nav ros lite)")
     ap.add_argument("--worker", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        print(json.dumps(worker(args.worker, args.duration, args.rtf, args.idle, args.ground_truth_rate)), flush=True)
+        print(json.dumps(worker(args.worker, args.duration, args.rtf, args.idle, args.ground_truth_rate,
+                                args.nav[0])), flush=True)
         return
-    results = {}
-    for n in args.robots:
-        cmd = [sys.executable, __file__, "--worker", str(n), "--duration", str(args.duration), "--rtf", str(args.rtf),
-               "--ground-truth-rate", str(args.ground_truth_rate)]
-        out = subprocess.run(cmd + (["--idle"] if args.idle else []), capture_output=True, text=True, timeout=600,
-                             check=False)
-        lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
-        if not lines:
-            print(f"{n} robots: failed\n{out.stderr[-2000:]}")
-            continue
-        r = json.loads(lines[-1])
-        results[n] = r
-        print(f"{n} robots: rtf {r['rtf']:.2f} (target {args.rtf}), cpu per robot {r['cpu_per_robot_pct']:.0f} % "
-              f"of a core, all nodes {r['cpu_total_pct']:.0f} %, goals reached {r['reached']}, aborted "
-              f"{r['aborted']} in {r['sim_s']:.0f} sim s, {r['driven_m']:.1f} m driven per robot "
-              f"({r['speed']:.3f} m/s mean), control cycles late {r['late_pct']:.1f} %")
-        print(f"  cpu: move_base {r['move_base_pct']:.1f} % + fake_localization {r['fake_localization_pct']:.1f} % "
-              f"per robot, simulator {r['simulator_pct']:.0f} %")
-    last = results[max(results)] if results else {"cpu_per_robot_pct": float("nan")}
-    rtfs = " ".join(f"rtf_{n}={results[n]['rtf']:.2f}" if n in results else f"rtf_{n}=nan" for n in args.robots)
-    print(f"fleet: {rtfs} cpu_per_robot_pct={last['cpu_per_robot_pct']:.0f}")
+    stacks = list(dict.fromkeys(args.nav))  # each once, in the order given
+    results: Dict[str, Dict[int, Dict[str, float]]] = {}
+    for nav in stacks:
+        results[nav] = {}
+        label = f"[nav={nav}] " if stacks != ["lite"] else ""
+        for n in args.robots:
+            cmd = [sys.executable, __file__, "--worker", str(n), "--duration", str(args.duration), "--rtf",
+                   str(args.rtf), "--ground-truth-rate", str(args.ground_truth_rate), "--nav", nav]
+            out = subprocess.run(cmd + (["--idle"] if args.idle else []), capture_output=True, text=True,
+                                 timeout=600, check=False)
+            lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+            if not lines:
+                print(f"{label}{n} robots: failed\n{out.stderr[-2000:]}")
+                continue
+            r = json.loads(lines[-1])
+            results[nav][n] = r
+            print(f"{label}{n} robots: rtf {r['rtf']:.2f} (target {args.rtf}), cpu per robot "
+                  f"{r['cpu_per_robot_pct']:.0f} % of a core, all nodes {r['cpu_total_pct']:.0f} %, goals reached "
+                  f"{r['reached']}, aborted {r['aborted']} in {r['sim_s']:.0f} sim s, {r['driven_m']:.1f} m driven "
+                  f"per robot ({r['speed']:.3f} m/s mean), control cycles late {r['late_pct']:.1f} %")
+            print(f"  cpu: move_base {r['move_base_pct']:.1f} % + fake_localization {r['fake_localization_pct']:.1f} % "
+                  f"per robot, simulator {r['simulator_pct']:.0f} %")
+    for nav in stacks:
+        res = results[nav]
+        last = res[max(res)] if res else {"cpu_per_robot_pct": float("nan")}
+        rtfs = " ".join(f"rtf_{n}={res[n]['rtf']:.2f}" if n in res else f"rtf_{n}=nan" for n in args.robots)
+        tag = "fleet" if stacks == ["lite"] else f"fleet[nav={nav}]"
+        print(f"{tag}: {rtfs} cpu_per_robot_pct={last['cpu_per_robot_pct']:.0f}")
 
 
 if __name__ == "__main__":

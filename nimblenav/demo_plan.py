@@ -3,7 +3,10 @@
 The demo has no human to click in rviz, so it chooses, for each robot, a start and a goal that a
 TurtleBot can really reach: cells with clearance for the robot's footprint, in one connected
 free region, spread apart so the robots do not start on top of each other, with goals far from
-their starts so the run shows real navigation.
+their starts so the run shows real navigation. Each start faces along the robot's first leg
+through the free space (the way it will drive, not the straight line through walls), and each
+goal's yaw is the heading the robot arrives with, so no robot has to turn on the spot next to a
+wall: the real TrajectoryPlannerROS often cannot (it drives arcs, and gives up "oscillating").
 """
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 from scipy import ndimage
 from scipy.optimize import linear_sum_assignment
+from skimage.graph import route_through_array
 
 from nimblenav.mapping.map_files import FREE, OccupancyMap
 
@@ -51,6 +55,28 @@ def reachable_region(occ: OccupancyMap, min_clearance: float) -> np.ndarray:
         raise NoRoomError(f"no free cell has {min_clearance:.2f} m of clearance: the map has no room for a robot")
     sizes = ndimage.sum(ok, labels, index=np.arange(1, count + 1))
     return labels == (1 + int(np.argmax(sizes)))
+
+
+def leg_headings(region: np.ndarray, a: np.ndarray, b: np.ndarray, resolution: float,
+                 lookahead_m: float = 0.4) -> Tuple[float, float]:
+    """(departure, arrival) headings in the map frame of the shortest 8-connected route from cell
+    ``a`` to cell ``b`` through ``region``, each measured over ``lookahead_m`` of the route.
+
+    Falls back to the straight line's heading where the route is shorter than that or missing.
+    """
+    straight = math.atan2(b[0] - a[0], b[1] - a[1])
+    cost = np.where(region, 1.0, np.inf)
+    try:
+        route, _ = route_through_array(cost, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])),
+                                       fully_connected=True, geometric=True)
+    except ValueError:
+        return straight, straight
+    steps = max(1, int(round(lookahead_m / resolution)))
+    if len(route) <= steps:
+        return straight, straight
+    (r0, c0), (r1, c1) = route[0], route[steps]
+    (r2, c2), (r3, c3) = route[-1 - steps], route[-1]
+    return math.atan2(r1 - r0, c1 - c0), math.atan2(r3 - r2, c3 - c2)  # rows are +y, cols +x
 
 
 def _farthest_point_sampling(cells: np.ndarray, k: int, rng: np.random.Generator,
@@ -104,12 +130,13 @@ def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, ro
         own = own_goals[i]
         poses = []
         previous = start
-        for goal in own:
-            yaw = math.atan2(goal[0] - previous[0], goal[1] - previous[1])
-            poses.append(Pose2D(*occ.cell_to_world(int(goal[0]), int(goal[1])), yaw=yaw))
+        start_yaw = 0.0
+        for k, goal in enumerate(own):
+            depart, arrive = leg_headings(region, previous, goal, occ.resolution)
+            if k == 0:
+                start_yaw = depart
+            poses.append(Pose2D(*occ.cell_to_world(int(goal[0]), int(goal[1])), yaw=arrive))
             previous = goal
-        first = own[0]
-        start_yaw = math.atan2(first[0] - start[0], first[1] - start[1])
         plans.append(RobotPlan(f"{prefix}{i}", Pose2D(*occ.cell_to_world(int(start[0]), int(start[1])),
                                                        yaw=start_yaw), tuple(poses)))
     return plans

@@ -228,6 +228,22 @@ def test_stage_world(tmp_path) -> None:
     assert "speedup 1.000" in headless and "window( size [ 64 64 ]" in headless and "show_data 0" in headless
 
 
+def test_stage_floorplan_is_the_extent_of_its_walls(tmp_path) -> None:
+    # Stage scales a bitmap's dark pixels to fill the floorplan's size: a map with an unknown
+    # margin (every generated map) must get its walls' extent, or Stage stretches it.
+    data = np.full((60, 80), -1, dtype=np.int8)
+    data[10:30, 20:50] = 0
+    data[10, 20:50] = data[29, 20:50] = 100  # walls: rows 10..29, cols 20..49 (row 0 = bottom)
+    data[10:30, 20] = data[10:30, 49] = 100
+    write_map(str(tmp_path / "m"), data, 0.05, (-1.0, 0.5, 0.0))
+    occ = read_map(str(tmp_path / "m.yaml"))
+    cx, cy, w, h = lg.stage_floorplan_extent(occ)
+    assert (w, h) == pytest.approx((30 * 0.05, 20 * 0.05))
+    assert (cx, cy) == pytest.approx((-1.0 + 35 * 0.05, 0.5 + 20 * 0.05))
+    text = lg.render_stage_world([lg.RobotSpec("turtle_0", 0.0, 1.2)], occ)
+    assert "size [ 1.500 1.000 0.5 ] pose [ 0.750 1.500 0 0 ]" in text
+
+
 def test_expand_writes_files_and_resolves_nav(tmp_path) -> None:
     out = tmp_path / "fleet_t.launch"
     summary = lg.expand(str(out), num_robots=3, map_yaml=ROOM, nav="auto", sim="stage", rviz=False,
