@@ -54,6 +54,12 @@ def processes_using_master(uri: str) -> List[str]:
     return found
 
 
+def scene_options() -> List[str]:
+    """``--maze-cells N`` when the suite's ``maze_cells`` arg is set (the real-stack run sets 1)."""
+    cells = str(rospy.get_param("~maze_cells", "")).strip()
+    return ["--maze-cells", cells] if cells else []
+
+
 class DemoEndToEnd(unittest.TestCase):
     out: Optional[str] = None
 
@@ -95,7 +101,7 @@ class DemoEndToEnd(unittest.TestCase):
         out = os.path.join(self.out, "demo")
         nav, sim = rospy.get_param("~nav", "lite"), rospy.get_param("~sim", "lite")
         proc = self.run_demo("--out", out, "--goals-per-robot", "1", "--startup-timeout", "120",
-                             "--nav", nav, "--sim", sim)
+                             "--nav", nav, "--sim", sim, *scene_options())
         self.assertEqual(proc.returncode, 0, f"run_demo failed:\n{proc.stdout[-4000:]}")
         self.assertIn("SUCCEEDED", proc.stdout)
         for step in range(1, 9):
