@@ -52,7 +52,7 @@ import glob, os, sys, xml.etree.ElementTree as ET
 groups = {}
 for path in glob.glob(os.path.join(sys.argv[1], "*", "rostest-*.xml")):
     name = os.path.basename(path)
-    stack = "stand-ins (nav:=lite sim:=lite)"
+    stack = "NimbleNav's nodes (default args: nav:=lite sim:=lite)"
     if "__nav_" in name or "__sim_" in name:
         args = name[:-4].split("__")[1:]
         stack = " ".join(":=".join(a.rsplit("_", 1)) for a in args)  # values have no "_"
@@ -65,7 +65,7 @@ for path in glob.glob(os.path.join(sys.argv[1], "*", "rostest-*.xml")):
     g[1] += sum(int(s.get("tests", 0)) for s in suites)
     g[2] += sum(int(s.get("failures", 0)) + int(s.get("errors", 0)) for s in suites)
 for stack, (files, tests, bad) in sorted(groups.items()):
-    print(f"rostest on {stack}: {files} suites, {tests} results, {bad} failed")
+    print(f"rostest on {stack}: {files} suites ({tests} test nodes), {bad} failed")
 PY
 unit="$(sed -n 's/^=* \([0-9]*\) passed.*/\1/p' "$ROOT/.ws/pytest.log" | tail -n 1)"
 printf '\nAll NimbleNav tests passed: %s unit tests (pytest), %s rostest results.\n' "${unit:-0}" "$total"
