@@ -194,6 +194,18 @@ def test_bad_robots_file_fails_loading_with_its_reason(tmp_path, config_dir: str
         load(tmp_path, config_dir, robots=str(robots), rviz="false")
 
 
+@pytest.mark.parametrize(("nav", "sim", "missing"),
+                         [("ros", "lite", "nav:=ros needs"), ("lite", "stage", "sim:=stage needs")])
+def test_missing_real_stack_stops_loading_naming_the_setup(tmp_path, config_dir: str, monkeypatch, capfd,
+                                                           nav: str, sim: str, missing: str) -> None:
+    # a package path with NimbleNav alone: neither the upstream build nor apt packages are seen
+    monkeypatch.setenv("ROS_PACKAGE_PATH", ROOT)
+    with pytest.raises(roslaunch.core.RLException, match="fleet"):
+        load(tmp_path, config_dir, nav=nav, sim=sim, rviz="false", check_installed="true")
+    err = capfd.readouterr().err
+    assert missing in err and "./setup.sh --upstream" in err
+
+
 def test_overhead_image_generates_the_map_first(tmp_path, config_dir: str) -> None:
     cv2 = pytest.importorskip("cv2")
     from nimblenav.scenes.arena import make_arena_scene
