@@ -61,9 +61,10 @@ if [ -n "$MISSING" ]; then
 fi
 
 # --- sources ----------------------------------------------------------------------------------
-BUILD="$CACHE.partial"
-rm -rf "$BUILD"
-mkdir -p "$BUILD/src" "$BUILD/ws/src" "$BUILD/ws_stage/src"
+# Everything is built in place in the cache folder (Stage installs into it with absolute paths);
+# the stamp .complete, written last, is what says the cache is complete.
+rm -rf "$CACHE"
+mkdir -p "$CACHE/src" "$CACHE/ws/src" "$CACHE/ws_stage/src"
 unpack() {  # name repo commit sha256 dest
   local name="$1" repo="$2" commit="$3" sum="$4" dest="$5"
   if [ -n "${NIMBLENAV_UPSTREAM_SRC:-}" ]; then
@@ -81,12 +82,12 @@ unpack() {  # name repo commit sha256 dest
     git -C "$dest" checkout -q FETCH_HEAD
   fi
 }
-unpack Stage "$STAGE_REPO" "$STAGE_COMMIT" "$STAGE_SHA256" "$BUILD/src/Stage"
-unpack stage_ros "$STAGE_ROS_REPO" "$STAGE_ROS_COMMIT" "$STAGE_ROS_SHA256" "$BUILD/ws_stage/src/stage_ros"
-unpack navigation "$NAVIGATION_REPO" "$NAVIGATION_COMMIT" "$NAVIGATION_SHA256" "$BUILD/src/navigation"
+unpack Stage "$STAGE_REPO" "$STAGE_COMMIT" "$STAGE_SHA256" "$CACHE/src/Stage"
+unpack stage_ros "$STAGE_ROS_REPO" "$STAGE_ROS_COMMIT" "$STAGE_ROS_SHA256" "$CACHE/ws_stage/src/stage_ros"
+unpack navigation "$NAVIGATION_REPO" "$NAVIGATION_COMMIT" "$NAVIGATION_SHA256" "$CACHE/src/navigation"
 for p in $NAVIGATION_PACKAGES; do
-  [ -d "$BUILD/src/navigation/$p" ] || die "navigation has no package $p"
-  ln -s "../../src/navigation/$p" "$BUILD/ws/src/$p"
+  [ -d "$CACHE/src/navigation/$p" ] || die "navigation has no package $p"
+  ln -s "../../src/navigation/$p" "$CACHE/ws/src/$p"
 done
 
 # --- build ------------------------------------------------------------------------------------
@@ -98,21 +99,16 @@ run() {  # logfile command...: the last lines of the log on failure
   "$@" >"$logf" 2>&1 || { tail -n 30 "$logf" >&2; die "failed: $* (log: $logf)"; }
 }
 log "building Stage $STAGE_COMMIT (about a minute on 2 cores)"
-mkdir -p "$BUILD/build/Stage"
-( cd "$BUILD/build/Stage"
-  run "$BUILD/stage-cmake.log" cmake "$BUILD/src/Stage" -DCMAKE_BUILD_TYPE=Release \
+mkdir -p "$CACHE/build/Stage"
+( cd "$CACHE/build/Stage"
+  run "$CACHE/stage-cmake.log" cmake "$CACHE/src/Stage" -DCMAKE_BUILD_TYPE=Release \
     -DBUILD_PLAYER_PLUGIN=OFF -DCPACK_CFG=OFF -DCMAKE_INSTALL_PREFIX="$CACHE/stage" \
     -DCMAKE_INSTALL_RPATH="$CACHE/stage/lib"
-  run "$BUILD/stage-make.log" make "$JOBS" )
-# Stage installs into its final prefix (libstage's paths are absolute); the stamp, written last,
-# is what says the cache is complete.
-rm -rf "$CACHE"
-mkdir -p "$CACHE"
-run "$BUILD/stage-install.log" make -C "$BUILD/build/Stage" install
+  run "$CACHE/stage-make.log" make "$JOBS"
+  run "$CACHE/stage-install.log" make install )
+rm -rf "$CACHE/build"
 
 log "building the navigation packages (about 3 minutes on 2 cores)"
-cp -r "$BUILD/src" "$BUILD/ws" "$BUILD/ws_stage" "$CACHE/"
-rm -rf "$BUILD"
 ( cd "$CACHE/ws"
   run "$CACHE/navigation-build.log" catkin_make -DCMAKE_BUILD_TYPE=Release \
     -DCATKIN_ENABLE_TESTING=OFF "$JOBS" )

@@ -114,8 +114,9 @@ if [ "$PLATFORM" = debian12 ]; then
   if [ "${NIMBLENAV_UPSTREAM:-0}" = 1 ]; then
     "$ROOT/setup-upstream.sh" >/dev/null || die "the upstream build failed (see above)"
   fi
-  UPSTREAM_SETUP="$(nimblenav_upstream_dir)/setup.bash"
-  if [ -f "$(nimblenav_upstream_dir)/.complete" ]; then
+  UPSTREAM_DIR="$(nimblenav_upstream_dir)"
+  UPSTREAM_SETUP="$UPSTREAM_DIR/setup.bash"
+  if [ -f "$UPSTREAM_DIR/.complete" ]; then
     log "overlaying the upstream navigation stack and stage_ros: $UPSTREAM_SETUP"
     mkdir -p "$WS"
     printf '. "%s"\n' "$UPSTREAM_SETUP" > "$UPSTREAM_LINK"
