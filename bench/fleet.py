@@ -32,7 +32,6 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -41,10 +40,10 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 import yaml
+from procs import cpu_seconds, descendants, free_port  # bench/procs.py
 
 from nimblenav.mapping.map_files import write_map
 
-HZ = os.sysconf("SC_CLK_TCK")
 # the shipped move_base parameters the robots run with (launch/include/navigation.launch)
 with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "config", "move_base_params.yaml")) as _f:
     CONTROLLER_FREQUENCY = float(yaml.safe_load(_f)["controller_frequency"])
@@ -96,48 +95,10 @@ def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: flo
 """
 
 
-def descendants(root: int) -> List[int]:
-    """Every live process below ``root`` (from /proc)."""
-    children: Dict[int, List[int]] = {}
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as f:
-                    ppid = int(f.read().rsplit(")", 1)[1].split()[1])
-                children.setdefault(ppid, []).append(int(entry))
-            except (OSError, IndexError, ValueError):
-                continue
-    out, todo = [], [root]
-    while todo:
-        pid = todo.pop()
-        for c in children.get(pid, []):
-            out.append(c)
-            todo.append(c)
-    return out
-
-
-def cpu_seconds(pids: List[int], needle: str) -> float:
-    total = 0.0
-    for pid in pids:
-        try:
-            with open(f"/proc/{pid}/cmdline", "rb") as f:
-                cmd = f.read().decode(errors="replace")
-            if needle not in cmd:
-                continue
-            with open(f"/proc/{pid}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
-            total += (int(fields[11]) + int(fields[12])) / HZ
-        except (OSError, IndexError, ValueError):
-            continue
-    return total
-
-
 def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: float = 10.0,
            nav: str = "lite") -> Dict[str, float]:
     """One fleet size in its own master; returns the measured figures."""
-    with socket.socket() as s:
-        s.bind(("localhost", 0))
-        port = s.getsockname()[1]
+    port = free_port()
     os.environ["ROS_MASTER_URI"] = f"http://localhost:{port}"
     tmp = tempfile.mkdtemp(prefix="nimblenav_fleet_")
     occ, starts, goals = room(n)
@@ -212,7 +173,7 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
 
         measuring = [False]
         rospy.Subscriber("/rosout", Log, on_log, queue_size=1000)
-        pids = descendants(proc.pid)
+        pids = list(descendants(proc.pid))
         kinds0 = {k: cpu_seconds(pids, k) for k in NODE_KINDS}
         all0 = cpu_seconds(pids, "")
         sim0, wall0 = rospy.get_time(), time.monotonic()
@@ -233,7 +194,7 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
                     send(i, goals[i] if legs[i] % 2 == 0 else starts[i])
         sim1, wall1 = rospy.get_time(), time.monotonic()
         measuring[0] = False
-        pids = descendants(proc.pid)
+        pids = list(descendants(proc.pid))
         kinds1 = {k: cpu_seconds(pids, k) for k in NODE_KINDS}
         all1 = cpu_seconds(pids, "")
         wall = wall1 - wall0

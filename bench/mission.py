@@ -19,7 +19,6 @@ import json
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -31,6 +30,8 @@ import yaml
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 sys.path.insert(0, ROOT)
+
+from procs import free_port  # noqa: E402 (bench/procs.py)
 
 from nimblenav.mapping.map_files import grid_from_mask, write_map  # noqa: E402
 
@@ -83,12 +84,6 @@ def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: flo
                   '    <arg name="sim" value="lite"/>', '  </include>']
     parts.append('</launch>')
     return "\n".join(parts) + "\n"
-
-
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("localhost", 0))
-        return sock.getsockname()[1]
 
 
 def main() -> int:

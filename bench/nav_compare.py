@@ -87,7 +87,6 @@ import os
 import re
 import shutil
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -102,9 +101,10 @@ import yaml
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 sys.path.insert(0, ROOT)
 
+from procs import cpu_seconds, descendants, free_port, proc_stat  # noqa: E402 (bench/procs.py)
+
 from nimblenav.mapping.map_files import OCCUPIED, read_map, write_map  # noqa: E402
 
-HZ = os.sysconf("SC_CLK_TCK")
 RES = 0.05
 STACKS = ("ros", "lite")
 LABEL = {"ros": "real", "lite": "lite"}
@@ -206,41 +206,8 @@ def write_maps(names: Sequence[str], robots: int, per_robot: int, out: str) -> D
 # Processes
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("localhost", 0))
-        return int(sock.getsockname()[1])
-
-
-def _stat(pid: int) -> Optional[List[str]]:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()
-    except (OSError, IndexError):
-        return None
-
-
-def descendants(root: int) -> Dict[int, str]:
-    """Every live process below ``root``: pid -> start time (to tell a reused pid apart)."""
-    children: Dict[int, List[int]] = {}
-    starts: Dict[int, str] = {}
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            fields = _stat(int(entry))
-            if fields and len(fields) > 19:
-                children.setdefault(int(fields[1]), []).append(int(entry))
-                starts[int(entry)] = fields[19]
-    out: Dict[int, str] = {}
-    todo = [root]
-    while todo:
-        for c in children.get(todo.pop(), []):
-            out[c] = starts[c]
-            todo.append(c)
-    return out
-
-
 def same_process(pid: int, start: str) -> bool:
-    fields = _stat(pid)
+    fields = proc_stat(pid)
     return bool(fields) and len(fields) > 19 and fields[19] == start and fields[0] != "Z"
 
 
@@ -273,21 +240,6 @@ def stop_tree(proc: subprocess.Popen, known: Dict[int, str], grace_s: float) -> 
         except OSError:
             pass
     kill_leftovers(known)
-
-
-def cpu_seconds(pids: Sequence[int], needle: str) -> float:
-    total = 0.0
-    for pid in pids:
-        try:
-            with open(f"/proc/{pid}/cmdline", "rb") as f:
-                if needle not in f.read().decode(errors="replace"):
-                    continue
-        except OSError:
-            continue
-        fields = _stat(pid)
-        if fields and len(fields) > 12:
-            total += (int(fields[11]) + int(fields[12])) / HZ
-    return total
 
 
 def _raise_interrupt(_signum: int, _frame: Any) -> None:
