@@ -47,7 +47,7 @@ if(CATKIN_ENABLE_TESTING)
     # each stack with the other's simulator, once
     add_rostest(test/rostest/dispatcher_own_goals.test ARGS nav:=ros sim:=lite)
     add_rostest(test/rostest/dispatcher_own_goals.test ARGS nav:=lite sim:=stage)
-    add_rostest(test/rostest/stage_real_time.test)
+    add_rostest(test/rostest/stage_real_time.test ARGS nav:=ros)
   else()
     message(STATUS "nimblenav: real navigation stack or stage_ros not installed: "
                    "suites run on the stand-ins only (./setup.sh --upstream builds them)")

@@ -56,8 +56,6 @@ for path in glob.glob(os.path.join(sys.argv[1], "*", "rostest-*.xml")):
     if "__nav_" in name or "__sim_" in name:
         args = name[:-4].split("__")[1:]
         stack = " ".join(":=".join(a.rsplit("_", 1)) for a in args)  # values have no "_"
-    elif name.startswith("rostest-test_rostest_stage_real_time"):
-        stack = "nav:=ros sim:=stage"
     root = ET.parse(path).getroot()
     suites = [root] if root.tag == "testsuite" else root.findall("testsuite")
     g = groups.setdefault(stack, [0, 0, 0])

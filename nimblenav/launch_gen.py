@@ -269,11 +269,12 @@ def resolve_nav(nav: str, finder: Optional[Callable[[str], bool]] = None, check:
     return nav
 
 
-def check_simulator(sim: str, finder: Optional[Callable[[str], bool]] = None) -> None:
-    """``sim:=stage`` needs stage_ros: an error naming how to get it where it is missing."""
+def check_simulator(sim: str, finder: Optional[Callable[[str], bool]] = None, check: bool = True) -> None:
+    """``sim:=stage`` needs stage_ros: an error naming how to get it where it is missing
+    (not looked for with ``check=False``, as in :func:`resolve_nav`)."""
     if sim not in SIMULATORS:
         raise FleetError(f"sim must be one of {', '.join(SIMULATORS)}; got {sim!r}")
-    if sim == "stage" and not (finder or _rospkg_finder)("stage_ros"):
+    if check and sim == "stage" and not (finder or _rospkg_finder)("stage_ros"):
         raise FleetError("sim:=stage needs stage_ros, not found: "
                          + UPSTREAM_HINT.format(apt="ros-noetic-stage-ros"))
 
@@ -564,10 +565,7 @@ def expand(out: str, robots_file: str = "", num_robots: int = 2, map_yaml: str =
     here (off to write a launch file for another computer).
     Returns a summary (file names, resolved nav, robots) for the ``/nimblenav/fleet`` parameter.
     """
-    if check_installed:
-        check_simulator(sim, finder)
-    elif sim not in SIMULATORS:
-        raise FleetError(f"sim must be one of {', '.join(SIMULATORS)}; got {sim!r}")
+    check_simulator(sim, finder, check_installed)
     if not map_yaml:
         raise FleetError("a map YAML is needed (map:=...), or an overhead image (image:=...)")
     occ = read_map(map_yaml)

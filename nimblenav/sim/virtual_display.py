@@ -88,18 +88,15 @@ class VirtualDisplay:
         return env
 
     def _stop_and_read_stderr(self) -> str:
-        if self.proc is None or self._stderr is None:
+        if self._stderr is None:
             return ""
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            self.proc.wait()
+        self._terminate()
         self._stderr.seek(0)
         text = self._stderr.read().decode("utf-8", "replace").strip()[-400:]
         self.stop()
         return text
 
-    def stop(self) -> None:
-        """Terminate Xvfb (idempotent)."""
+    def _terminate(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
             self.proc.terminate()
             try:
@@ -107,6 +104,10 @@ class VirtualDisplay:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
+
+    def stop(self) -> None:
+        """Terminate Xvfb (idempotent)."""
+        self._terminate()
         if self._stderr is not None:
             self._stderr.close()
             self._stderr = None
