@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
+from nimblenav.validators import as_bool, as_choice, as_float
+
 Tree = Mapping[str, Any]
 _MISSING = object()
 
@@ -32,23 +34,6 @@ def search(scopes: Sequence[Tree], key: str, default: Any = None) -> Any:
         if isinstance(scope, Mapping) and key in scope:
             return scope[key]
     return default
-
-
-def _float(value: Any, name: str) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"parameter {name} must be a number, got {value!r}") from None
-
-
-def _bool(value: Any, name: str) -> bool:
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, (int, float)):
-        return bool(value)
-    if isinstance(value, str) and value.lower() in ("true", "false"):
-        return value.lower() == "true"
-    raise ValueError(f"parameter {name} must be a boolean, got {value!r}")
 
 
 def parse_footprint(value: Any) -> List[Tuple[float, float]]:
@@ -184,16 +169,15 @@ class CostmapParams:
         p.robot_base_frame = str(val("robot_base_frame", p.robot_base_frame))
         for key in ("transform_tolerance", "update_frequency", "publish_frequency", "width", "height",
                     "resolution", "origin_x", "origin_y", "footprint_padding"):
-            setattr(p, key, _float(val(key, getattr(p, key)), f"~{name}/{key}"))
-        p.rolling_window = _bool(val("rolling_window", p.rolling_window), f"~{name}/rolling_window")
-        if p.resolution <= 0:
-            raise ValueError(f"~{name}/resolution must be > 0, got {p.resolution}")
+            setattr(p, key, as_float(val(key, getattr(p, key)), f"~{name}/{key}"))
+        p.rolling_window = as_bool(val("rolling_window", p.rolling_window), f"~{name}/rolling_window")
+        as_float(p.resolution, f"~{name}/resolution", minimum=0, exclusive_minimum=True)
         # footprint and robot_radius are found with searchParam: the costmap's namespace, then move_base's.
         scopes = [tree, node_tree]
         footprint = search(scopes, "footprint", None)
         if footprint is not None:
             p.footprint = parse_footprint(footprint)
-        p.robot_radius = _float(search(scopes, "robot_radius", p.robot_radius), f"~{name}/robot_radius")
+        p.robot_radius = as_float(search(scopes, "robot_radius", p.robot_radius), f"~{name}/robot_radius")
 
         plugins = tree.get("plugins")
         if isinstance(plugins, list) and plugins:
@@ -214,7 +198,7 @@ class CostmapParams:
                     p._read_inflation(sub, name)
         else:
             # Pre-Hydro parameters (what TurtleBot3 and navigation_stage use): loadOldParameters.
-            p.static_layer = _bool(tree.get("static_map", False), f"~{name}/static_map")
+            p.static_layer = as_bool(tree.get("static_map", False), f"~{name}/static_map")
             if p.static_layer:
                 p._read_static(tree, name)
             p.obstacle_layer = True
@@ -225,16 +209,16 @@ class CostmapParams:
 
     def _read_static(self, sub: Tree, name: str) -> None:
         self.map_topic = str(sub.get("map_topic", self.map_topic))
-        self.first_map_only = _bool(sub.get("first_map_only", self.first_map_only), f"~{name}/first_map_only")
-        self.track_unknown_space = _bool(sub.get("track_unknown_space", self.track_unknown_space),
+        self.first_map_only = as_bool(sub.get("first_map_only", self.first_map_only), f"~{name}/first_map_only")
+        self.track_unknown_space = as_bool(sub.get("track_unknown_space", self.track_unknown_space),
                                          f"~{name}/track_unknown_space")
         self.unknown_cost_value = int(sub.get("unknown_cost_value", self.unknown_cost_value))
         self.lethal_cost_threshold = int(sub.get("lethal_cost_threshold", self.lethal_cost_threshold))
-        self.trinary_costmap = _bool(sub.get("trinary_costmap", self.trinary_costmap), f"~{name}/trinary_costmap")
+        self.trinary_costmap = as_bool(sub.get("trinary_costmap", self.trinary_costmap), f"~{name}/trinary_costmap")
 
     def _read_obstacles(self, sub: Tree, scopes: List[Tree], name: str) -> None:
-        self.obstacle_track_unknown_space = _bool(sub.get("track_unknown_space", False),
-                                                  f"~{name}/track_unknown_space")
+        self.obstacle_track_unknown_space = as_bool(
+            sub.get("track_unknown_space", self.obstacle_track_unknown_space), f"~{name}/track_unknown_space")
         names = str(sub.get("observation_sources", "") or "").split()
         self.observation_sources = []
         for source in names:
@@ -243,26 +227,27 @@ class CostmapParams:
                 raise ValueError(f"~{name}/{source} must be a dict of observation-source parameters")
             src_scopes = [s] + scopes
             o = ObservationSourceParams(name=source, topic=str(s.get("topic", source)))
-            o.sensor_frame = str(s.get("sensor_frame", ""))
-            o.data_type = str(s.get("data_type", o.data_type))
-            if o.data_type not in ("LaserScan", "PointCloud", "PointCloud2"):
-                raise ValueError(f"~{name}/{source}/data_type must be LaserScan, PointCloud or PointCloud2, "
-                                 f"got {o.data_type!r}")
-            o.marking = _bool(s.get("marking", True), f"~{name}/{source}/marking")
-            o.clearing = _bool(s.get("clearing", False), f"~{name}/{source}/clearing")
+            o.sensor_frame = str(s.get("sensor_frame", o.sensor_frame))
+            o.data_type = as_choice(str(s.get("data_type", o.data_type)), f"~{name}/{source}/data_type",
+                                    ("LaserScan", "PointCloud", "PointCloud2"))
+            o.marking = as_bool(s.get("marking", o.marking), f"~{name}/{source}/marking")
+            o.clearing = as_bool(s.get("clearing", o.clearing), f"~{name}/{source}/clearing")
             for key in ("expected_update_rate", "observation_persistence", "min_obstacle_height",
                         "max_obstacle_height"):
-                setattr(o, key, _float(s.get(key, getattr(o, key)), f"~{name}/{source}/{key}"))
-            o.inf_is_valid = _bool(s.get("inf_is_valid", False), f"~{name}/{source}/inf_is_valid")
-            o.obstacle_range = _float(search(src_scopes, "obstacle_range", 2.5), f"~{name}/obstacle_range")
-            o.raytrace_range = _float(search(src_scopes, "raytrace_range", 3.0), f"~{name}/raytrace_range")
+                setattr(o, key, as_float(s.get(key, getattr(o, key)), f"~{name}/{source}/{key}"))
+            o.inf_is_valid = as_bool(s.get("inf_is_valid", o.inf_is_valid), f"~{name}/{source}/inf_is_valid")
+            o.obstacle_range = as_float(search(src_scopes, "obstacle_range", o.obstacle_range),
+                                        f"~{name}/obstacle_range")
+            o.raytrace_range = as_float(search(src_scopes, "raytrace_range", o.raytrace_range),
+                                        f"~{name}/raytrace_range")
             self.observation_sources.append(o)
 
     def _read_inflation(self, sub: Tree, name: str) -> None:
-        self.inflation_radius = _float(sub.get("inflation_radius", self.inflation_radius), f"~{name}/inflation_radius")
-        self.cost_scaling_factor = _float(sub.get("cost_scaling_factor", self.cost_scaling_factor),
+        self.inflation_radius = as_float(sub.get("inflation_radius", self.inflation_radius),
+                                         f"~{name}/inflation_radius")
+        self.cost_scaling_factor = as_float(sub.get("cost_scaling_factor", self.cost_scaling_factor),
                                           f"~{name}/cost_scaling_factor")
-        self.inflate_unknown = _bool(sub.get("inflate_unknown", False), f"~{name}/inflate_unknown")
+        self.inflate_unknown = as_bool(sub.get("inflate_unknown", self.inflate_unknown), f"~{name}/inflate_unknown")
 
 
 @dataclass
@@ -278,11 +263,12 @@ class NavfnParams:
     @classmethod
     def from_tree(cls, node_tree: Tree, name: str = "NavfnROS") -> NavfnParams:
         t: Tree = get_path(node_tree, name, {}) or {}
-        return cls(allow_unknown=_bool(t.get("allow_unknown", True), f"~{name}/allow_unknown"),
-                   default_tolerance=_float(t.get("default_tolerance", 0.0), f"~{name}/default_tolerance"),
-                   visualize_potential=_bool(t.get("visualize_potential", False), f"~{name}/visualize_potential"),
-                   planner_window_x=_float(t.get("planner_window_x", 0.0), f"~{name}/planner_window_x"),
-                   planner_window_y=_float(t.get("planner_window_y", 0.0), f"~{name}/planner_window_y"))
+        p = cls()
+        for key in ("allow_unknown", "visualize_potential"):
+            setattr(p, key, as_bool(t.get(key, getattr(p, key)), f"~{name}/{key}"))
+        for key in ("default_tolerance", "planner_window_x", "planner_window_y"):
+            setattr(p, key, as_float(t.get(key, getattr(p, key)), f"~{name}/{key}"))
+        return p
 
 
 def _deprecated(t: Tree, new: str, old: str, default: Any) -> Any:
@@ -334,22 +320,25 @@ class TrajectoryPlannerParams:
                     "path_distance_bias", "goal_distance_bias", "occdist_scale", "heading_lookahead",
                     "oscillation_reset_dist", "escape_reset_dist", "escape_reset_theta", "xy_goal_tolerance",
                     "yaw_goal_tolerance"):
-            setattr(p, key, _float(t.get(key, getattr(p, key)), f"~{name}/{key}"))
-        p.acc_lim_theta = _float(_deprecated(t, "acc_lim_theta", "acc_lim_th", 3.2), f"~{name}/acc_lim_theta")
-        p.max_vel_theta = _float(_deprecated(t, "max_vel_theta", "max_rotational_vel", 1.0), f"~{name}/max_vel_theta")
-        p.min_vel_theta = _float(t.get("min_vel_theta", -p.max_vel_theta), f"~{name}/min_vel_theta")
-        p.min_in_place_vel_theta = _float(
-            _deprecated(t, "min_in_place_vel_theta", "min_in_place_rotational_vel", 0.4),
+            setattr(p, key, as_float(t.get(key, getattr(p, key)), f"~{name}/{key}"))
+        p.acc_lim_theta = as_float(_deprecated(t, "acc_lim_theta", "acc_lim_th", p.acc_lim_theta),
+                                   f"~{name}/acc_lim_theta")
+        p.max_vel_theta = as_float(_deprecated(t, "max_vel_theta", "max_rotational_vel", p.max_vel_theta),
+                                   f"~{name}/max_vel_theta")
+        p.min_vel_theta = as_float(t.get("min_vel_theta", -p.max_vel_theta), f"~{name}/min_vel_theta")
+        p.min_in_place_vel_theta = as_float(
+            _deprecated(t, "min_in_place_vel_theta", "min_in_place_rotational_vel", p.min_in_place_vel_theta),
             f"~{name}/min_in_place_vel_theta")
-        p.escape_vel = _float(t.get("escape_vel", t.get("backup_vel", -0.1)), f"~{name}/escape_vel")
-        p.angular_sim_granularity = _float(t.get("angular_sim_granularity", p.sim_granularity),
+        p.escape_vel = as_float(_deprecated(t, "escape_vel", "backup_vel", p.escape_vel), f"~{name}/escape_vel")
+        p.angular_sim_granularity = as_float(t.get("angular_sim_granularity", p.sim_granularity),
                                            f"~{name}/angular_sim_granularity")
-        p.vx_samples = max(1, int(t.get("vx_samples", 3)))
-        p.vtheta_samples = max(1, int(t.get("vtheta_samples", 20)))
+        p.vx_samples = max(1, int(t.get("vx_samples", p.vx_samples)))
+        p.vtheta_samples = max(1, int(t.get("vtheta_samples", p.vtheta_samples)))
         for key in ("holonomic_robot", "meter_scoring", "dwa", "prune_plan", "latch_xy_goal_tolerance"):
-            setattr(p, key, _bool(t.get(key, getattr(p, key)), f"~{name}/{key}"))
+            setattr(p, key, as_bool(t.get(key, getattr(p, key)), f"~{name}/{key}"))
         # searchParam("controller_frequency") upwards from ~TrajectoryPlannerROS.
-        freq = _float(search([t, node_tree], "controller_frequency", 20.0), "controller_frequency")
+        freq = as_float(search([t, node_tree], "controller_frequency", MoveBaseParams.controller_frequency),
+                        "~controller_frequency")
         p.sim_period = 1.0 / freq if freq > 0 else 0.05
         if p.max_vel_x < p.min_vel_x:
             raise ValueError(f"~{name}/max_vel_x ({p.max_vel_x}) is below min_vel_x ({p.min_vel_x})")
@@ -419,19 +408,19 @@ class MoveBaseParams:
         p.base_local_planner = str(tree.get("base_local_planner", p.base_local_planner))
         for key in ("controller_frequency", "planner_frequency", "planner_patience", "controller_patience",
                     "oscillation_timeout", "oscillation_distance", "conservative_reset_dist"):
-            setattr(p, key, _float(tree.get(key, getattr(p, key)), key))
-        if p.controller_frequency <= 0:
-            raise ValueError(f"controller_frequency must be > 0, got {p.controller_frequency}")
-        p.max_planning_retries = int(tree.get("max_planning_retries", -1))
+            setattr(p, key, as_float(tree.get(key, getattr(p, key)), f"~{key}"))
+        as_float(p.controller_frequency, "~controller_frequency", minimum=0, exclusive_minimum=True)
+        p.max_planning_retries = int(tree.get("max_planning_retries", p.max_planning_retries))
         for key in ("make_plan_clear_costmap", "make_plan_add_unreachable_goal", "shutdown_costmaps",
                     "clearing_rotation_allowed", "recovery_behavior_enabled"):
-            setattr(p, key, _bool(tree.get(key, getattr(p, key)), key))
-        p.global_frame = str(get_path(tree, "global_costmap/global_frame", "map"))
-        p.robot_base_frame = str(get_path(tree, "global_costmap/robot_base_frame", "base_link"))
-        p.inscribed_radius = _float(get_path(tree, "local_costmap/inscribed_radius", 0.325), "inscribed_radius")
-        p.circumscribed_radius = _float(get_path(tree, "local_costmap/circumscribed_radius", 0.46),
-                                        "circumscribed_radius")
-        p.clearing_radius = _float(tree.get("clearing_radius", p.circumscribed_radius), "clearing_radius")
+            setattr(p, key, as_bool(tree.get(key, getattr(p, key)), f"~{key}"))
+        p.global_frame = str(get_path(tree, "global_costmap/global_frame", p.global_frame))
+        p.robot_base_frame = str(get_path(tree, "global_costmap/robot_base_frame", p.robot_base_frame))
+        p.inscribed_radius = as_float(get_path(tree, "local_costmap/inscribed_radius", p.inscribed_radius),
+                                      "~local_costmap/inscribed_radius")
+        p.circumscribed_radius = as_float(get_path(tree, "local_costmap/circumscribed_radius", p.circumscribed_radius),
+                                          "~local_costmap/circumscribed_radius")
+        p.clearing_radius = as_float(tree.get("clearing_radius", p.circumscribed_radius), "~clearing_radius")
         p.global_costmap = CostmapParams.from_tree("global_costmap", tree)
         p.local_costmap = CostmapParams.from_tree("local_costmap", tree)
         p.navfn = NavfnParams.from_tree(tree)
@@ -440,16 +429,18 @@ class MoveBaseParams:
         return p
 
 
-def _recovery(tree: Tree, name: str, kind: str, default_reset: float = 3.0) -> RecoveryParams:
+def _recovery(tree: Tree, name: str, kind: str, default_reset: Optional[float] = None) -> RecoveryParams:
     sub: Tree = tree.get(name, {}) or {}
     r = RecoveryParams(name=name, type=kind)
-    r.reset_distance = _float(sub.get("reset_distance", default_reset), f"~{name}/reset_distance")
+    if default_reset is not None:
+        r.reset_distance = default_reset
+    r.reset_distance = as_float(sub.get("reset_distance", r.reset_distance), f"~{name}/reset_distance")
     layers = sub.get("layer_names", r.layer_names)
     r.layer_names = [str(x) for x in layers] if isinstance(layers, list) else r.layer_names
-    r.affected_maps = str(sub.get("affected_maps", "both"))
-    r.force_updating = _bool(sub.get("force_updating", False), f"~{name}/force_updating")
-    r.sim_granularity = _float(sub.get("sim_granularity", 0.017), f"~{name}/sim_granularity")
-    r.frequency = _float(sub.get("frequency", 20.0), f"~{name}/frequency")
+    r.affected_maps = str(sub.get("affected_maps", r.affected_maps))
+    r.force_updating = as_bool(sub.get("force_updating", r.force_updating), f"~{name}/force_updating")
+    r.sim_granularity = as_float(sub.get("sim_granularity", r.sim_granularity), f"~{name}/sim_granularity")
+    r.frequency = as_float(sub.get("frequency", r.frequency), f"~{name}/frequency")
     return r
 
 
