@@ -26,6 +26,7 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from nimblenav.io_utils import atomic_write_bytes, atomic_write_text
+from nimblenav.validators import as_choice, as_float
 
 FREE = 0
 OCCUPIED = 100
@@ -102,10 +103,8 @@ def _field(doc: Dict[str, Any], name: str, path: str) -> Any:
     return doc[name]
 
 
-def _number(value: Any, name: str, path: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise MapFileError(f"{path}: '{name}' must be a finite number, got {value!r}")
-    return float(value)
+def _number(value: Any, name: str, path: str, **limits: Any) -> float:
+    return as_float(value, f"{path}: '{name}'", strict=True, error=MapFileError, **limits)
 
 
 def parse_map_yaml(path: str) -> MapSpec:
@@ -126,9 +125,8 @@ def parse_map_yaml(path: str) -> MapSpec:
     if not os.path.isabs(image):
         image = os.path.join(os.path.dirname(os.path.abspath(path)), image)
 
-    resolution = _number(_field(doc, "resolution", path), "resolution", path)
-    if resolution <= 0:
-        raise MapFileError(f"{path}: 'resolution' must be positive (metres per pixel), got {resolution}")
+    # metres per pixel
+    resolution = _number(_field(doc, "resolution", path), "resolution", path, minimum=0, exclusive_minimum=True)
 
     origin = _field(doc, "origin", path)
     if not isinstance(origin, (list, tuple)) or len(origin) != 3:
@@ -144,9 +142,7 @@ def parse_map_yaml(path: str) -> MapSpec:
     occ = _number(_field(doc, "occupied_thresh", path), "occupied_thresh", path)
     free = _number(_field(doc, "free_thresh", path), "free_thresh", path)
 
-    mode = doc.get("mode", "trinary")
-    if mode not in MODES:
-        raise MapFileError(f"{path}: 'mode' must be one of {', '.join(MODES)}, got {mode!r}")
+    mode = as_choice(doc.get("mode", "trinary"), f"{path}: 'mode'", MODES, error=MapFileError)
     return MapSpec(image=image, resolution=resolution, origin=origin_t,  # type: ignore[arg-type]
                    negate=bool(negate), occupied_thresh=occ, free_thresh=free, mode=mode)
 
@@ -223,8 +219,8 @@ def read_map(yaml_path: str) -> OccupancyMap:
 def read_legacy_map(image_path: str, resolution: float, negate: bool = False,
                     occupied_thresh: float = 0.65, free_thresh: float = 0.196) -> OccupancyMap:
     """The deprecated ``map_server <image> <resolution>`` form: origin 0, trinary mode."""
-    if not (resolution > 0 and math.isfinite(resolution)):
-        raise MapFileError(f"resolution must be a positive number of metres per pixel, got {resolution}")
+    resolution = as_float(resolution, "resolution (metres per pixel)", minimum=0, exclusive_minimum=True,
+                          error=MapFileError)
     pixels, has_alpha = load_image_bytes(image_path)
     grid = pixels_to_grid(pixels, has_alpha, "trinary", negate, occupied_thresh, free_thresh)
     return OccupancyMap(data=grid, resolution=float(resolution))
@@ -296,10 +292,8 @@ def write_map(stem: str, data: np.ndarray, resolution: float, origin: Sequence[f
     data = np.asarray(data)
     if data.ndim != 2 or data.size == 0:
         raise ValueError(f"map data must be a non-empty 2-D grid, got shape {data.shape}")
-    if not (resolution > 0 and math.isfinite(resolution)):
-        raise ValueError(f"resolution must be a positive number of metres per cell, got {resolution}")
-    if image_format not in ("pgm", "png"):
-        raise ValueError(f"image_format must be 'pgm' or 'png', got {image_format!r}")
+    as_float(resolution, "resolution (metres per cell)", minimum=0, exclusive_minimum=True)
+    as_choice(image_format, "image_format", ("pgm", "png"))
     pixels = grid_to_pgm_pixels(data, occupied, free)
     image_path = f"{stem}.{image_format}"
     yaml_path = f"{stem}.yaml"

@@ -33,6 +33,8 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 import yaml
 
+from nimblenav.validators import as_bool, as_float, as_int
+
 #: ``check(x, y)`` returns None when a goal may be sent there, else the reason it may not.
 MapCheck = Callable[[float, float], Optional[str]]
 
@@ -154,15 +156,17 @@ def grid_check(grid: np.ndarray, resolution: float, origin: Sequence[float] = (0
     return check
 
 
-def _number(value: Any, name: str, where: str, problems: List[str]) -> Optional[float]:
-    """``value`` as a finite float, or None after recording why it is not one."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        problems.append(f"{where}: {name} must be a number, got {value!r}")
+def _checked(problems: List[str], convert: Callable[..., Any], value: Any, name: str, **limits: Any) -> Any:
+    """``convert(value, name, strict=True, **limits)``, or None after recording why it failed.
+
+    A mission reports every bad entry at once, so the validator's error is collected, not raised;
+    ``strict`` because YAML gives numbers and booleans their own types (a quoted "1" is a mistake).
+    """
+    try:
+        return convert(value, name, strict=True, **limits)
+    except ValueError as exc:
+        problems.append(str(exc))
         return None
-    if not math.isfinite(value):
-        problems.append(f"{where}: {name} must be finite, got {value!r}")
-        return None
-    return float(value)
 
 
 def _goal(entry: Any, where: str, agent: Optional[str], order: int, default_id: str,
@@ -186,13 +190,12 @@ def _goal(entry: Any, where: str, agent: Optional[str], order: int, default_id: 
         if name not in entry:
             problems.append(f"{label}: {name} is missing")
         else:
-            coords[name] = _number(entry[name], name, label, problems)
-    yaw = _number(entry.get("yaw", 0.0), "yaw", label, problems)
+            coords[name] = _checked(problems, as_float, entry[name], f"{label}: {name}")
+    yaw = _checked(problems, as_float, entry.get("yaw", 0.0), f"{label}: yaw")
     timeout = None
     if "timeout_s" in entry:
-        timeout = _number(entry["timeout_s"], "timeout_s", label, problems)
-        if timeout is not None and timeout <= 0:
-            problems.append(f"{label}: timeout_s must be > 0, got {timeout:g}")
+        timeout = _checked(problems, as_float, entry["timeout_s"], f"{label}: timeout_s",
+                           minimum=0, exclusive_minimum=True)
     if len(problems) > before:
         return None
     return GoalSpec(goal_id=goal_id, x=coords["x"], y=coords["y"], yaw=yaw, agent=agent,
@@ -222,18 +225,14 @@ def _agents(data: Mapping, agents: Optional[Sequence[str]], problems: List[str])
 
 def _policy(data: Mapping, problems: List[str]) -> Dict[str, Any]:
     out: Dict[str, Any] = {}
-    timeout = _number(data.get("goal_timeout_s", 120.0), "goal_timeout_s", "mission", problems)
-    if timeout is not None and timeout <= 0:
-        problems.append(f"mission: goal_timeout_s must be > 0, got {timeout:g}")
-    out["goal_timeout_s"] = timeout
+    out["goal_timeout_s"] = _checked(problems, as_float, data.get("goal_timeout_s", 120.0), "mission: goal_timeout_s",
+                                     minimum=0, exclusive_minimum=True)
     for name, default, low in (("max_attempts", 2, 1), ("max_agents_per_goal", 0, 0)):
         value = data.get(name, default)
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            problems.append(f"mission: {name} must be an integer >= {low}, got {value!r}")
+        _checked(problems, as_int, value, f"mission: {name}", minimum=low)
         out[name] = value
     reassign = data.get("reassign_waypoints", True)
-    if not isinstance(reassign, bool):
-        problems.append(f"mission: reassign_waypoints must be true or false, got {reassign!r}")
+    _checked(problems, as_bool, reassign, "mission: reassign_waypoints")
     out["reassign_waypoints"] = reassign
     frame = data.get("frame_id", "map")
     if not isinstance(frame, str) or not frame.strip("/"):
