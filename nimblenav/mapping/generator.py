@@ -17,9 +17,8 @@ Pipeline (ROS-free; the CLI :mod:`nimblenav.mapping.cli` and the node
 3. **write** ``<out>.pgm`` and ``<out>.yaml`` with :func:`nimblenav.mapping.map_files.write_map`
    (map_saver's bytes, atomically), and debug PNGs on request.
 
-It also holds the image decoders the node needs for ``sensor_msgs/Image`` and
-``CompressedImage`` payloads (:func:`image_from_raw`, :func:`image_from_compressed`), kept here
-so that they are testable without ROS.
+The decoders for ``sensor_msgs/Image`` and ``CompressedImage`` payloads live in
+:mod:`nimblenav.mapping.image_codec`.
 """
 from __future__ import annotations
 
@@ -56,10 +55,6 @@ METHODS = ("controlled", "unet", "mask")
 
 #: A segmenter: BGR uint8 (H, W, 3) image -> (H, W) bool, True = free.
 Segmenter = Callable[[np.ndarray], np.ndarray]
-
-#: ``sensor_msgs/Image`` encodings :func:`image_from_raw` accepts, with their channel counts.
-RAW_ENCODINGS = {"bgr8": 3, "rgb8": 3, "bgra8": 4, "rgba8": 4, "mono8": 1}
-
 
 @dataclass(frozen=True)
 class GeneratorConfig:
@@ -164,45 +159,6 @@ def check_bgr(image: np.ndarray) -> np.ndarray:
         image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
     if image.ndim != 3 or image.shape[2] != 3 or image.shape[0] == 0 or image.shape[1] == 0:
         raise ValueError(f"image must be BGR (H, W, 3), got shape {image.shape}")
-    return image
-
-
-def image_from_raw(encoding: str, height: int, width: int, step: int, data: bytes,
-                   is_bigendian: bool = False) -> np.ndarray:
-    """Decode a ``sensor_msgs/Image`` payload to BGR uint8 (H, W, 3), without cv_bridge.
-
-    Accepted encodings: bgr8, rgb8, bgra8, rgba8 and mono8 (8-bit, so endianness is moot).
-    Rows may be padded (``step`` > ``width`` × channels).
-
-    Raises:
-        ValueError: an unsupported encoding, or a size, step or data length that do not agree.
-    """
-    del is_bigendian  # 8-bit encodings only: byte order does not apply
-    channels = RAW_ENCODINGS.get(encoding)
-    if channels is None:
-        raise ValueError(f"unsupported image encoding '{encoding}'; publish one of "
-                         f"{', '.join(sorted(RAW_ENCODINGS))}")
-    if height <= 0 or width <= 0:
-        raise ValueError(f"image is empty ({width}x{height})")
-    if step < width * channels:
-        raise ValueError(f"image step {step} is less than width x channels = {width * channels} for {encoding}")
-    buffer = np.frombuffer(bytes(data), np.uint8)
-    if buffer.size < step * height:
-        raise ValueError(f"image data has {buffer.size} bytes, expected step x height = {step * height}")
-    pixels = buffer[:step * height].reshape(height, step)[:, :width * channels].reshape(height, width, channels)
-    conversions = {"rgb8": cv2.COLOR_RGB2BGR, "bgra8": cv2.COLOR_BGRA2BGR, "rgba8": cv2.COLOR_RGBA2BGR,
-                   "mono8": cv2.COLOR_GRAY2BGR}
-    if encoding in conversions:
-        return cv2.cvtColor(pixels, conversions[encoding])
-    return np.ascontiguousarray(pixels)
-
-
-def image_from_compressed(data: bytes) -> np.ndarray:
-    """Decode a ``sensor_msgs/CompressedImage`` payload (JPEG, PNG, ...) to BGR uint8."""
-    buffer = np.frombuffer(bytes(data), np.uint8)
-    image = cv2.imdecode(buffer, cv2.IMREAD_COLOR) if buffer.size else None
-    if image is None:
-        raise ValueError(f"compressed image ({buffer.size} bytes) could not be decoded")
     return image
 
 

@@ -50,16 +50,9 @@ from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import String
 
-from nimblenav.mapping.generator import (
-    GeneratedMap,
-    GeneratorConfig,
-    generate_map,
-    image_from_compressed,
-    image_from_raw,
-    load_image,
-)
+from nimblenav.mapping.generator import GeneratedMap, GeneratorConfig, generate_map, load_image
 from nimblenav.mapping.map_files import OccupancyMap
-from nimblenav.ros.msg_conv import occupancy_map_to_msg
+from nimblenav.ros.msg_conv import image_from_compressed_msg, image_from_msg, occupancy_map_to_msg
 
 
 @dataclass(frozen=True)
@@ -158,12 +151,11 @@ class MapGeneratorNode:
     def _on_image(self, msg: Image) -> None:
         # Decoding happens on the worker, so a bad frame is reported like any other failure.
         self.slot.put(f"Image {msg.width}x{msg.height} {msg.encoding}",
-                      lambda: image_from_raw(msg.encoding, msg.height, msg.width, msg.step, msg.data,
-                                             bool(msg.is_bigendian)))
+                      lambda: image_from_msg(msg))
 
     def _on_compressed(self, msg: CompressedImage) -> None:
         self.slot.put(f"CompressedImage {msg.format or '?'} {len(msg.data)} bytes",
-                      lambda: image_from_compressed(msg.data))
+                      lambda: image_from_compressed_msg(msg))
 
     def _work(self) -> None:
         while not rospy.is_shutdown():

@@ -37,40 +37,18 @@ from std_srvs.srv import Empty, EmptyResponse
 from nimblenav.nav import executive as ex
 from nimblenav.nav.controller import TrajectoryPlanner
 from nimblenav.nav.costmap import FREE_SPACE, Costmap, Observation, scan_to_points, to_occupancy
-from nimblenav.nav.geometry import (
-    Pose2D,
-    compose,
-    inverse,
-    quaternion_from_yaw,
-    quaternion_problem,
-    yaw_from_quaternion,
-)
+from nimblenav.nav.geometry import Pose2D, compose, inverse, quaternion_problem
 from nimblenav.nav.params import CostmapParams, MoveBaseParams, ObservationSourceParams
 from nimblenav.nav.planner import NavfnPlanner, make_plan_with_tolerance
 from nimblenav.nav.recovery import RotateRecovery, clear_costmaps
-
-
-def _pose_of_transform(t) -> Tuple[Pose2D, float]:
-    tr, q = t.transform.translation, t.transform.rotation
-    return (tr.x, tr.y, yaw_from_quaternion(q.x, q.y, q.z, q.w)), tr.z
-
-
-def _pose_msg(pose: Pose2D, frame: str, stamp: rospy.Time) -> PoseStamped:
-    msg = PoseStamped()
-    msg.header.frame_id = frame
-    msg.header.stamp = stamp
-    msg.pose.position.x, msg.pose.position.y = float(pose[0]), float(pose[1])
-    q = quaternion_from_yaw(float(pose[2]))
-    msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w = q
-    return msg
-
-
-def _path_msg(poses: np.ndarray, frame: str, stamp: rospy.Time) -> Path:
-    path = Path()
-    path.header.frame_id = frame
-    path.header.stamp = stamp
-    path.poses = [_pose_msg(tuple(p), frame, stamp) for p in np.asarray(poses).reshape(-1, 3)]
-    return path
+from nimblenav.ros.msg_conv import (
+    grid_from_msg,
+    grid_to_msg,
+    path_msg,
+    pose_stamped,
+    pose_to_pose2d,
+    transform_to_pose2d,
+)
 
 
 class CostmapROS:
@@ -100,8 +78,9 @@ class CostmapROS:
             return
         info = msg.info
         try:
+            grid = grid_from_msg(msg)
             with self.lock:
-                self.costmap.set_static_map(np.asarray(msg.data, dtype=np.int8), info.width, info.height,
+                self.costmap.set_static_map(grid, info.width, info.height,
                                             info.resolution, (info.origin.position.x, info.origin.position.y))
         except ValueError as err:
             rospy.logerr("%s: ignoring map: %s", self.p.name, err)
@@ -138,7 +117,7 @@ class CostmapROS:
         t = self.node.lookup_transform(self.p.global_frame, frame, msg.header.stamp)
         if t is None:
             return None
-        pose, z = _pose_of_transform(t)
+        pose, z = transform_to_pose2d(t), t.transform.translation.z
         points, _ = scan_to_points(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
                                    pose, source.inf_is_valid)
         marking = source.marking and source.min_obstacle_height <= z <= source.max_obstacle_height
@@ -170,14 +149,7 @@ class CostmapROS:
         if self.pub.get_num_connections() > 0:
             with self.lock:
                 cm = self.costmap
-                msg = OccupancyGrid()
-                msg.header.frame_id = self.p.global_frame
-                msg.header.stamp = stamp
-                msg.info.resolution = cm.resolution
-                msg.info.width, msg.info.height = cm.width, cm.height
-                msg.info.origin.position.x, msg.info.origin.position.y = cm.origin
-                msg.info.origin.orientation.w = 1.0
-                msg.data = to_occupancy(cm.costs).ravel().tolist()
+                msg = grid_to_msg(to_occupancy(cm.costs), cm.resolution, cm.origin, self.p.global_frame, stamp)
             self.pub.publish(msg)
         if self.fp_pub.get_num_connections() > 0:
             robot = self.robot_pose()
@@ -193,9 +165,8 @@ class CostmapROS:
 class MoveBaseNode(ex.Backend):
     """The node; also the executive's backend."""
 
-    def __init__(self) -> None:
-        tree = rospy.get_param("~", {}) or {}
-        self.p = MoveBaseParams.from_tree(tree)
+    def __init__(self, config: MoveBaseParams) -> None:
+        self.p = config
         if self.p.recovery_list_problem:
             rospy.logerr(self.p.recovery_list_problem)
         for name, lp in (("base_global_planner", self.p.base_global_planner),
@@ -321,7 +292,7 @@ class MoveBaseNode(ex.Backend):
                                         f"global_pose stamp: {t.header.stamp.to_sec():.4f}, "
                                         f"tolerance: {tolerance:.4f}")
             return None
-        return _pose_of_transform(t)[0]
+        return transform_to_pose2d(t)
 
     def goal_to_global(self, goal: PoseStamped) -> PoseStamped:
         """goalToGlobalFrame: latest transform into the global frame; untransformed on failure."""
@@ -335,10 +306,7 @@ class MoveBaseNode(ex.Backend):
             rospy.logwarn("Failed to transform the goal pose from %s into the %s frame: %s",
                           goal.header.frame_id, frame, err)
             return goal
-        base, _ = _pose_of_transform(t)
-        q = goal.pose.orientation
-        local = (goal.pose.position.x, goal.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
-        return _pose_msg(compose(base, local), frame, rospy.Time.now())
+        return pose_stamped(compose(transform_to_pose2d(t), pose_to_pose2d(goal.pose)), frame, rospy.Time.now())
 
     # ------------------------------------------------------------------ executive backend
     def now(self) -> float:
@@ -358,8 +326,7 @@ class MoveBaseNode(ex.Backend):
         g = self.goal
         if g is None:
             return None
-        q = g.pose.orientation
-        return (g.pose.position.x, g.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        return pose_to_pose2d(g.pose)
 
     def make_plan(self) -> Optional[np.ndarray]:
         goal = self._goal_pose()
@@ -381,7 +348,7 @@ class MoveBaseNode(ex.Backend):
             rospy.logwarn_throttle(1.0, result.reason)
             return None
         if self.plan_pub.get_num_connections() > 0:  # building Path messages is not free in Python
-            self.plan_pub.publish(_path_msg(result.poses, frame, rospy.Time.now()))
+            self.plan_pub.publish(path_msg(result.poses, frame, rospy.Time.now()))
         return result.poses
 
     def set_plan(self, plan: np.ndarray) -> bool:
@@ -402,9 +369,9 @@ class MoveBaseNode(ex.Backend):
         stamp = rospy.Time.now()
         frame = self.p.local_costmap.global_frame
         if self.gplan_pub.get_num_connections() > 0:
-            self.gplan_pub.publish(_path_msg(result.local_plan, frame, stamp))
+            self.gplan_pub.publish(path_msg(result.local_plan, frame, stamp))
         if self.lplan_pub.get_num_connections() > 0:
-            self.lplan_pub.publish(_path_msg(result.trajectory, frame, stamp))
+            self.lplan_pub.publish(path_msg(result.trajectory, frame, stamp))
         if not result.ok:
             rospy.logdebug("The local planner could not find a valid plan: %s", result.reason)
             return None
@@ -419,7 +386,7 @@ class MoveBaseNode(ex.Backend):
     def feedback(self, pose: Pose2D) -> None:
         if self.server is not None:
             fb = MoveBaseFeedback()
-            fb.base_position = _pose_msg(pose, self.p.global_costmap.global_frame, rospy.Time.now())
+            fb.base_position = pose_stamped(pose, self.p.global_costmap.global_frame, rospy.Time.now())
             self.server.publish_feedback(fb)
 
     def log(self, level: str, text: str) -> None:
@@ -430,7 +397,7 @@ class MoveBaseNode(ex.Backend):
         pose = self.robot_pose()
         status = RecoveryStatus()
         if pose is not None:
-            status.pose_stamped = _pose_msg(pose, self.p.global_costmap.global_frame, rospy.Time.now())
+            status.pose_stamped = pose_stamped(pose, self.p.global_costmap.global_frame, rospy.Time.now())
         status.current_recovery_number = index
         status.total_number_of_recoveries = len(self.recoveries)
         status.recovery_behavior_name = name
@@ -546,16 +513,14 @@ class MoveBaseNode(ex.Backend):
             return None
         frame = self.p.global_costmap.global_frame
         if req.start.header.frame_id:
-            q = req.start.pose.orientation
-            start = (req.start.pose.position.x, req.start.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+            start = pose_to_pose2d(req.start.pose)
         else:
             start = self.robot_pose()
             if start is None:
                 rospy.logerr("move_base cannot make a plan for you because it could not get the start pose of "
                              "the robot")
                 return None
-        q = req.goal.pose.orientation
-        goal = (req.goal.pose.position.x, req.goal.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        goal = pose_to_pose2d(req.goal.pose)
         if req.goal.header.frame_id and req.goal.header.frame_id != frame:
             rospy.logerr("The goal pose passed to this planner must be in the %s frame.  It is instead in "
                          "the %s frame.", frame, req.goal.header.frame_id)
@@ -576,18 +541,15 @@ class MoveBaseNode(ex.Backend):
                                           self.p.make_plan_add_unreachable_goal, costs)
         if not result.ok:
             rospy.logwarn(result.reason)
-        return GetPlanResponse(plan=_path_msg(result.poses, frame, rospy.Time.now()))
+        return GetPlanResponse(plan=path_msg(result.poses, frame, rospy.Time.now()))
 
     def _navfn_make_plan_service(self, req):
         frame = self.p.global_costmap.global_frame
-        q = req.goal.pose.orientation
-        goal = (req.goal.pose.position.x, req.goal.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
-        q = req.start.pose.orientation
-        start = (req.start.pose.position.x, req.start.pose.position.y, yaw_from_quaternion(q.x, q.y, q.z, q.w))
+        goal, start = pose_to_pose2d(req.goal.pose), pose_to_pose2d(req.start.pose)
         with self.global_cm.lock:
             costs = self.global_cm.costmap.costs.copy()
         result = self.planner.make_plan(self.global_cm.costmap, start, goal, costs)
-        return GetPlanResponse(plan=_path_msg(result.poses, frame, rospy.Time.now()))
+        return GetPlanResponse(plan=path_msg(result.poses, frame, rospy.Time.now()))
 
     def _clear_costmaps_service(self, _req):
         for cm in (self.local_cm, self.global_cm):
@@ -596,11 +558,16 @@ class MoveBaseNode(ex.Backend):
         return EmptyResponse()
 
 
+def load_config() -> MoveBaseParams:
+    """The private parameter tree, read once, as move_base and its plugins read it (ValueError if malformed)."""
+    return MoveBaseParams.from_tree(rospy.get_param("~", {}) or {})
+
+
 def main() -> None:
     """Run the move_base stand-in (see the module docstring for its ROS interface)."""
     rospy.init_node("move_base")
     try:
-        node = MoveBaseNode()
+        node = MoveBaseNode(load_config())
     except ValueError as err:
         rospy.logfatal("move_base: bad parameters: %s", err)
         raise SystemExit(1) from err

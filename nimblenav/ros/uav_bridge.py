@@ -67,7 +67,7 @@ from sensor_msgs.msg import CameraInfo, Image, NavSatFix, NavSatStatus
 from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger, TriggerResponse
 
-from nimblenav.mapping.generator import image_from_raw
+from nimblenav.ros.msg_conv import image_from_msg, image_to_msg
 from nimblenav.uav import capture as cap
 from nimblenav.uav import commands
 from nimblenav.uav import telemetry as tm
@@ -182,25 +182,13 @@ class TopicFrameSource:
         if not fresh or msg is None:
             raise cap.CaptureError(f"no image on {self.topic} within {self.timeout_s:g} s of the trigger")
         try:
-            return image_from_raw(msg.encoding, msg.height, msg.width, msg.step, msg.data, bool(msg.is_bigendian))
+            return image_from_msg(msg)
         except ValueError as exc:
             raise cap.CaptureError(f"image on {self.topic}: {exc}") from exc
 
 
 def _no_camera() -> np.ndarray:
     raise cap.CaptureError("no camera source configured: set ~camera_source (device, file or topic:<name>)")
-
-
-def image_to_msg(image: np.ndarray, header: Any) -> Image:
-    """A bgr8 (or mono8) sensor_msgs/Image of a uint8 array, without cv_bridge."""
-    msg = Image()
-    msg.header = header
-    msg.height, msg.width = int(image.shape[0]), int(image.shape[1])
-    msg.encoding = "bgr8" if image.ndim == 3 else "mono8"
-    msg.is_bigendian = 0
-    msg.step = int(image.strides[0]) if image.flags["C_CONTIGUOUS"] else msg.width * (3 if image.ndim == 3 else 1)
-    msg.data = np.ascontiguousarray(image).tobytes()
-    return msg
 
 
 def camera_info_msg(camera: cap.CameraModel, width: int, height: int, header: Any) -> CameraInfo:
