@@ -24,8 +24,9 @@ from typing import Callable, List, Optional
 
 import numpy as np
 
+from nimblenav.fleet import Robot
 from nimblenav.sim.grid import GridMap
-from nimblenav.sim.world import RobotSpec, World
+from nimblenav.sim.world import World
 
 RES = 0.05
 SIZE = 384
@@ -52,17 +53,17 @@ def make_map(seed: int = 0) -> np.ndarray:
     return g
 
 
-def place_robots(grid: GridMap, n: int, seed: int = 1) -> List[RobotSpec]:
+def place_robots(grid: GridMap, n: int, seed: int = 1) -> List[Robot]:
     """N robots on free spots at least 0.5 m apart with 0.3 m wall clearance."""
     rng = np.random.default_rng(seed)
-    robots: List[RobotSpec] = []
+    robots: List[Robot] = []
     while len(robots) < n:
         x, y = rng.uniform(0.5, SIZE * RES - 0.5, size=2)
         if grid.clearance(np.array([[x, y]]), 0.3)[0] < 0.3:
             continue
         if any(math.hypot(x - r.x, y - r.y) < 0.5 for r in robots):
             continue
-        robots.append(RobotSpec(f"turtle_{len(robots)}", float(x), float(y), float(rng.uniform(-np.pi, np.pi))))
+        robots.append(Robot.at(f"turtle_{len(robots)}", x, y, rng.uniform(-np.pi, np.pi)))
     return robots
 
 

@@ -10,7 +10,7 @@
     roslaunch nimblenav multi_turtle.launch image:=overhead.png    # map generated first
 
   roslaunch XML cannot loop over robots, so while this file loads it runs expand_fleet
-  (nimblenav/launch_gen.py) through a <param command>, which writes the expanded fleet launch
+  (nimblenav/fleet/expand.py) through a <param command>, which writes the expanded fleet launch
   file (plus its rviz config and stage world) under out_dir; the <include> below reads it.
   `rosparam get /nimblenav/fleet` shows what was generated and which stack `nav:=auto` chose.
 -->

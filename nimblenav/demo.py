@@ -10,7 +10,7 @@ pytest and the ROS module stays a thin orchestrator:
 2. :func:`overhead_image` - the user's picture, or a generated arena with a hard shadow;
 3. :func:`make_map` - the picture through :mod:`nimblenav.mapping.generator` to ``map.pgm/.yaml``;
 4. :func:`plan_robots`, :func:`robots_document`, :func:`mission_document` - starts and goals
-   (:func:`nimblenav.demo_plan.plan_demo`) in the formats ``launch_gen`` and the dispatcher read;
+   (:func:`nimblenav.demo_plan.plan_demo`) in the formats ``nimblenav.fleet`` and the dispatcher read;
 5. :func:`demo_launch_xml` - the one launch file the run starts (``multi_turtle.launch`` with
    the generated map and robots), kept in the output folder so the run can be repeated by hand;
 6. :func:`summarise`, :func:`failures`, :func:`write_outputs` - what happened, in words and files.
@@ -36,6 +36,8 @@ import numpy as np
 import yaml
 
 from nimblenav.demo_plan import NoRoomError, RobotPlan, plan_demo
+from nimblenav.fleet.burger import BURGER
+from nimblenav.fleet.robots_file import robots_document as fleet_robots_document
 from nimblenav.io_utils import atomic_write_bytes, atomic_write_text
 from nimblenav.mapping.generator import GeneratedMap, GeneratorConfig, generate_map, load_image
 from nimblenav.mapping.map_files import OccupancyMap
@@ -230,13 +232,8 @@ def _r(value: float) -> float:
 
 
 def robots_document(plans: Sequence[RobotPlan]) -> Dict[str, Any]:
-    """The robots YAML ``multi_turtle.launch robots:=`` reads (nimblenav.launch_gen's format)."""
-    return {"robots": [{"name": p.name, "pose": [_r(p.start.x), _r(p.start.y), _r(p.start.yaw)]}
-                       for p in plans]}
-
-
-#: A TurtleBot3 Burger's top speed (m/s), for the time a goal may take.
-BURGER_MAX_SPEED = 0.22
+    """The robots YAML ``multi_turtle.launch robots:=`` reads (:mod:`nimblenav.fleet.robots_file`)."""
+    return fleet_robots_document([p.robot for p in plans])
 
 
 def goal_timeouts(plans: Sequence[RobotPlan], fixed: float = 0.0) -> Dict[str, float]:
@@ -253,7 +250,7 @@ def goal_timeouts(plans: Sequence[RobotPlan], fixed: float = 0.0) -> Dict[str, f
         for i, goal in enumerate(plan.goals):
             # From the farthest pose any robot may come from: the dispatcher may hand the goal
             # to another robot when its own fails.
-            travel = max(_distance(q, (goal.x, goal.y)) for q in poses) / BURGER_MAX_SPEED
+            travel = max(_distance(q, (goal.x, goal.y)) for q in poses) / BURGER.max_linear
             out[f"{plan.name}_g{i}"] = float(fixed) if fixed > 0 else round(max(60.0, 30.0 + 3.0 * travel), 1)
     return out
 

@@ -12,49 +12,42 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, Optional, Tuple
+from typing import List, Tuple
 
 import numpy as np
-from scipy import ndimage
 from scipy.optimize import linear_sum_assignment
 from skimage.graph import route_through_array
 
-from nimblenav.mapping.map_files import FREE, OccupancyMap
+from nimblenav.fleet.burger import BURGER
+from nimblenav.fleet.placement import (
+    DEFAULT_MARGIN,
+    NoRoomError,
+    clearance_m,
+    place_robots,
+    reachable_region,
+    region_cells,
+    spread_cells,
+)
+from nimblenav.fleet.robot import Pose2D, Robot
+from nimblenav.mapping.map_files import OccupancyMap
 
-
-class NoRoomError(ValueError):
-    """The map has too little free space with clearance for the requested robots."""
-
-
-@dataclass(frozen=True)
-class Pose2D:
-    x: float
-    y: float
-    yaw: float = 0.0
+__all__ = ["NoRoomError", "RobotPlan", "clearance_m", "leg_headings", "plan_demo", "reachable_region"]
 
 
 @dataclass(frozen=True)
 class RobotPlan:
-    """One robot's start pose and its goals, in the map frame."""
+    """One robot (its name and start pose in the map frame) and its goals."""
 
-    name: str
-    start: Pose2D
+    robot: Robot
     goals: Tuple[Pose2D, ...]
 
+    @property
+    def name(self) -> str:
+        return self.robot.name
 
-def clearance_m(occ: OccupancyMap) -> np.ndarray:
-    """Distance in metres from every free cell to the nearest non-free (occupied or unknown) cell."""
-    return ndimage.distance_transform_edt(occ.data == FREE) * occ.resolution
-
-
-def reachable_region(occ: OccupancyMap, min_clearance: float) -> np.ndarray:
-    """The largest 8-connected region of cells with at least ``min_clearance`` metres of room."""
-    ok = clearance_m(occ) >= min_clearance
-    labels, count = ndimage.label(ok, structure=np.ones((3, 3)))
-    if count == 0:
-        raise NoRoomError(f"no free cell has {min_clearance:.2f} m of clearance: the map has no room for a robot")
-    sizes = ndimage.sum(ok, labels, index=np.arange(1, count + 1))
-    return labels == (1 + int(np.argmax(sizes)))
+    @property
+    def start(self) -> Pose2D:
+        return self.robot.pose
 
 
 def leg_headings(region: np.ndarray, a: np.ndarray, b: np.ndarray, resolution: float,
@@ -79,26 +72,10 @@ def leg_headings(region: np.ndarray, a: np.ndarray, b: np.ndarray, resolution: f
     return math.atan2(r1 - r0, c1 - c0), math.atan2(r3 - r2, c3 - c2)  # rows are +y, cols +x
 
 
-def _farthest_point_sampling(cells: np.ndarray, k: int, rng: np.random.Generator,
-                             avoid: Optional[np.ndarray] = None) -> List[int]:
-    """Indices of ``k`` cells spread out greedily (each the farthest from those already chosen)."""
-    if avoid is not None and len(avoid):
-        dist = np.min(np.linalg.norm(cells[:, None, :] - avoid[None, :, :], axis=2), axis=1)
-        chosen: List[int] = []
-    else:
-        first = int(rng.integers(len(cells)))
-        chosen = [first]
-        dist = np.linalg.norm(cells - cells[first], axis=1)
-    while len(chosen) < k:
-        nxt = int(np.argmax(dist))
-        chosen.append(nxt)
-        dist = np.minimum(dist, np.linalg.norm(cells - cells[nxt], axis=1))
-    return chosen
-
-
-def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, robot_radius: float = 0.105,
-              margin: float = 0.15, seed: int = 0, prefix: str = "turtle_") -> List[RobotPlan]:
-    """Starts spread over the reachable free space, each robot's goals as far as possible from the starts.
+def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, robot_radius: float = BURGER.radius,
+              margin: float = DEFAULT_MARGIN, seed: int = 0, prefix: str = "turtle_") -> List[RobotPlan]:
+    """Starts spread over the reachable free space (:func:`nimblenav.fleet.placement.place_robots`),
+    each robot's goals as far as possible from the starts.
 
     ``margin`` is extra clearance beyond the robot's radius, so that the inflated costmap still
     leaves the start and goal cells free. Goals are in the same connected region as the starts.
@@ -106,18 +83,18 @@ def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, ro
     if n_robots < 1 or goals_per_robot < 1:
         raise ValueError("need at least one robot and one goal per robot")
     region = reachable_region(occ, robot_radius + margin)
-    rows, cols = np.nonzero(region)
-    cells = np.stack([rows, cols], axis=1).astype(float)
+    cells = region_cells(region)
     need = n_robots * (1 + goals_per_robot)
     if len(cells) < need * 4:
         raise NoRoomError(f"only {len(cells)} cells have room for a robot; {need} poses requested")
     rng = np.random.default_rng(seed)
-    starts = _farthest_point_sampling(cells, n_robots, rng)
-    goals = _farthest_point_sampling(cells, n_robots * goals_per_robot, rng, avoid=cells[starts])
+    robots = place_robots(occ, n_robots, robot_radius + margin, spacing=2 * robot_radius, rng=rng, prefix=prefix)
+    starts = [np.array(occ.world_to_cell(r.x, r.y), float) for r in robots]
+    goals = spread_cells(cells, n_robots * goals_per_robot, rng, avoid=np.array(starts))
     # Each round of goals goes to the robots by minimum total distance (Hungarian): a
     # minimum-length matching has no crossing segments, so robots do not cut across each other.
     own_goals: List[List[np.ndarray]] = [[] for _ in range(n_robots)]
-    last = [cells[s] for s in starts]
+    last = list(starts)
     for round_start in range(0, len(goals), n_robots):
         batch = [cells[g] for g in goals[round_start:round_start + n_robots]]
         cost = np.array([[np.linalg.norm(a - b) for b in batch] for a in last])
@@ -125,9 +102,7 @@ def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, ro
             own_goals[robot].append(batch[goal])
             last[robot] = batch[goal]
     plans = []
-    for i in range(n_robots):
-        start = cells[starts[i]]
-        own = own_goals[i]
+    for robot, start, own in zip(robots, starts, own_goals):
         poses = []
         previous = start
         start_yaw = 0.0
@@ -137,6 +112,5 @@ def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, ro
                 start_yaw = depart
             poses.append(Pose2D(*occ.cell_to_world(int(goal[0]), int(goal[1])), yaw=arrive))
             previous = goal
-        plans.append(RobotPlan(f"{prefix}{i}", Pose2D(*occ.cell_to_world(int(start[0]), int(start[1])),
-                                                       yaw=start_yaw), tuple(poses)))
+        plans.append(RobotPlan(Robot(robot.name, robot.pose._replace(yaw=start_yaw)), tuple(poses)))
     return plans

@@ -44,8 +44,10 @@ from typing import Optional, Sequence, Tuple, Union
 import cv2
 import numpy as np
 
+from nimblenav.fleet.burger import BURGER
+
 #: Longest side of a TurtleBot3 Burger's footprint (m): the paper's reference length.
-TURTLEBOT3_BURGER_SIZE_M = 0.178
+TURTLEBOT3_BURGER_SIZE_M = BURGER.longest_side
 #: Map resolution the paper resamples to (m/cell), TurtleBot3's map resolution.
 DEFAULT_RESOLUTION_M = 0.05
 #: The paper's map image size (cells, height × width).
@@ -169,7 +171,7 @@ class RobotMarker:
     NimbleNav's generated arena scenes (:mod:`nimblenav.scenes.arena`) paint exactly that.
     """
 
-    aspect: float = 0.178 / 0.138
+    aspect: float = BURGER.size[1] / BURGER.size[0]
     aspect_tolerance: float = 0.15
     min_extent: float = 0.85
     darkness: float = 0.6

@@ -1,15 +1,22 @@
 """Planar pose helpers shared by the navigation modules (ROS-free).
 
-Poses are ``(x, y, yaw)`` tuples in metres and radians; quaternions are ``(x, y, z, w)``.
+Poses are ``(x, y, yaw)`` tuples in metres and radians (:class:`Pose2D`, a named tuple, so plain
+tuples work wherever one is taken); quaternions are ``(x, y, z, w)``.
 """
 from __future__ import annotations
 
 import math
-from typing import Sequence, Tuple
+from typing import NamedTuple, Sequence, Tuple
 
 import numpy as np
 
-Pose2D = Tuple[float, float, float]
+
+class Pose2D(NamedTuple):
+    """A planar pose: position (m) and heading (rad), in whatever frame the user names."""
+
+    x: float
+    y: float
+    yaw: float = 0.0
 
 
 def normalize_angle(angle: float) -> float:

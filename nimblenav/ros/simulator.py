@@ -63,35 +63,15 @@ from std_msgs.msg import UInt32
 from std_srvs.srv import Empty, EmptyResponse
 from tf2_msgs.msg import TFMessage
 
+from nimblenav.fleet import BURGER, parse_robots
 from nimblenav.ros.msg_conv import msg_to_occupancy_map
 from nimblenav.sim.grid import GridMap
 from nimblenav.sim.lidar import LidarConfig
-from nimblenav.sim.world import RobotSpec, World
+from nimblenav.sim.world import World
 
 #: The Burger's fixed frames (turtlebot3_description urdf): footprint -> link -> scan.
-BASE_LINK_Z = 0.010
-SCAN_X, SCAN_Z = -0.032, 0.172
-
-
-def parse_robots(value: Any) -> List[RobotSpec]:
-    """``~robots`` as RobotSpecs; ValueError naming the entry and field that is wrong."""
-    if not isinstance(value, list) or not value:
-        raise ValueError(f"~robots must be a non-empty list of {{name, x, y, yaw}}, got {value!r}")
-    robots = []
-    for i, entry in enumerate(value):
-        if not isinstance(entry, dict) or "name" not in entry:
-            raise ValueError(f"~robots[{i}] must be a dict with at least 'name', got {entry!r}")
-        name = str(entry["name"]).strip("/")
-        if not name or any(c.isspace() for c in name):
-            raise ValueError(f"~robots[{i}].name {entry['name']!r} is not a usable namespace")
-        try:
-            x, y, yaw = (float(entry.get(k, 0.0)) for k in ("x", "y", "yaw"))
-        except (TypeError, ValueError):
-            raise ValueError(f"~robots[{i}] ({name}): x, y and yaw must be numbers, got {entry!r}") from None
-        if not all(math.isfinite(v) for v in (x, y, yaw)):
-            raise ValueError(f"~robots[{i}] ({name}): x, y and yaw must be finite, got {entry!r}")
-        robots.append(RobotSpec(name, x, y, yaw))
-    return robots
+BASE_LINK_Z = BURGER.base_link_z
+SCAN_X, SCAN_Z = BURGER.scan_x, BURGER.scan_z
 
 
 def parse_odom_error(value: Any) -> Tuple[float, float]:
@@ -152,7 +132,7 @@ class SimulatorNode:
 
     def __init__(self) -> None:
         self.robots = parse_robots(rospy.get_param("~robots", [{"name": "turtle_0", "x": 0.0, "y": 0.0,
-                                                                 "yaw": 0.0}]))
+                                                                 "yaw": 0.0}]), "~robots")
         self.step_rate = float(rospy.get_param("~step_rate", 30.0))
         if not self.step_rate > 0:
             raise ValueError(f"~step_rate must be positive, got {self.step_rate}")

@@ -7,6 +7,6 @@ from __future__ import annotations
 
 from nimblenav.sim.grid import GridMap
 from nimblenav.sim.lidar import LidarConfig, cast
-from nimblenav.sim.world import CollisionEvent, DiffDriveLimits, RobotSpec, World
+from nimblenav.sim.world import CollisionEvent, DiffDriveLimits, World
 
-__all__ = ["CollisionEvent", "DiffDriveLimits", "GridMap", "LidarConfig", "RobotSpec", "World", "cast"]
+__all__ = ["CollisionEvent", "DiffDriveLimits", "GridMap", "LidarConfig", "World", "cast"]

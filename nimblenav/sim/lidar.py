@@ -18,6 +18,7 @@ from typing import List, Optional, Tuple
 
 import numpy as np
 
+from nimblenav.fleet.burger import BURGER
 from nimblenav.sim.grid import GridMap
 
 #: Grid-line crossings per axis tested for every beam before only the unfinished beams go on.
@@ -32,12 +33,12 @@ class LidarConfig:
     0.12-3.5 m; the scanner (``base_scan``) sits at x = -0.032 m from ``base_footprint``.
     """
 
-    n_beams: int = 360
+    n_beams: int = BURGER.beams
     angle_min: float = 0.0
-    angle_increment: float = 2.0 * math.pi / 360
-    range_min: float = 0.12
-    range_max: float = 3.5
-    offset_x: float = -0.032
+    angle_increment: float = 2.0 * math.pi / BURGER.beams
+    range_min: float = BURGER.range_min
+    range_max: float = BURGER.range_max
+    offset_x: float = BURGER.scan_x
     offset_y: float = 0.0
     rate: float = 5.0
 

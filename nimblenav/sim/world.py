@@ -21,6 +21,8 @@ from typing import Deque, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from nimblenav.fleet.burger import BURGER
+from nimblenav.fleet.robot import Robot
 from nimblenav.sim.grid import GridMap
 from nimblenav.sim.lidar import LidarConfig, cast
 
@@ -29,21 +31,11 @@ from nimblenav.sim.lidar import LidarConfig, cast
 class DiffDriveLimits:
     """Kinematic limits and geometry of a TurtleBot3 Burger (ros-interfaces.md §5)."""
 
-    max_linear: float = 0.22
-    max_angular: float = 2.84
-    radius: float = 0.105
-    wheel_radius: float = 0.033
-    wheel_separation: float = 0.160
-
-
-@dataclass(frozen=True)
-class RobotSpec:
-    """A robot's name (its namespace, e.g. ``turtle_0``) and initial pose in the world frame."""
-
-    name: str
-    x: float
-    y: float
-    yaw: float = 0.0
+    max_linear: float = BURGER.max_linear
+    max_angular: float = BURGER.max_angular
+    radius: float = BURGER.radius
+    wheel_radius: float = BURGER.wheel_radius
+    wheel_separation: float = BURGER.wheel_separation
 
 
 @dataclass(frozen=True)
@@ -107,7 +99,7 @@ class World:
     the owner steps; everything else belongs to the stepping thread.
     """
 
-    def __init__(self, grid: GridMap, robots: Sequence[RobotSpec], dt: float,
+    def __init__(self, grid: GridMap, robots: Sequence[Robot], dt: float,
                  limits: Optional[DiffDriveLimits] = None, watchdog_timeout: float = 0.2,
                  lidar: Optional[LidarConfig] = None, max_events: int = 1000,
                  start_time: float = 0.0, odom_error: Sequence[float] = (0.0, 0.0),

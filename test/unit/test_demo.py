@@ -14,8 +14,10 @@ import pytest
 import yaml
 
 from nimblenav import demo
-from nimblenav.demo_plan import Pose2D, RobotPlan
-from nimblenav.launch_gen import check_poses, parse_robots
+from nimblenav.demo_plan import RobotPlan
+from nimblenav.fleet.robot import Pose2D
+from nimblenav.fleet import Robot, parse_robots
+from nimblenav.fleet.placement import check_poses
 from nimblenav.mapping.map_files import FREE, OccupancyMap, read_map
 from nimblenav.mission import grid_check, parse_mission
 
@@ -34,8 +36,8 @@ def built(tmp_path_factory) -> Dict[str, Any]:
 
 
 def _plans() -> List[RobotPlan]:
-    return [RobotPlan("turtle_0", Pose2D(0.5, 0.5, 0.0), (Pose2D(2.0, 0.5, 0.0), Pose2D(2.0, 1.5, 1.57))),
-            RobotPlan("turtle_1", Pose2D(0.5, 1.5, 3.14), (Pose2D(1.0, 1.0, -1.57),))]
+    return [RobotPlan(Robot("turtle_0", Pose2D(0.5, 0.5, 0.0)), (Pose2D(2.0, 0.5, 0.0), Pose2D(2.0, 1.5, 1.57))),
+            RobotPlan(Robot("turtle_1", Pose2D(0.5, 1.5, 3.14)), (Pose2D(1.0, 1.0, -1.57),))]
 
 
 def _room() -> OccupancyMap:
@@ -117,7 +119,7 @@ def test_generated_scene_becomes_a_map_with_reachable_poses(built):
             assert occ.data[row, col] == FREE
 
 
-def test_robots_document_is_what_launch_gen_reads(built):
+def test_robots_document_is_what_the_fleet_reads(built):
     doc = demo.robots_document(built["plans"])
     robots = parse_robots(yaml.safe_load(yaml.safe_dump(doc)), "robots.yaml")
     assert [r.name for r in robots] == ["turtle_0", "turtle_1"]
@@ -356,7 +358,7 @@ def test_goal_limits_grow_with_distance():
     # The arena-sized mission: every goal is under 2 m from every pose, so each gets the 60 s floor.
     assert set(limits.values()) == {60.0}
     # A large map: each limit is from the farthest pose (g1 is 1 m from g0 but 21 m from the start).
-    far = [RobotPlan("turtle_0", Pose2D(0.0, 0.0), (Pose2D(22.0, 0.0), Pose2D(21.0, 0.0)))]
+    far = [RobotPlan(Robot("turtle_0", Pose2D(0.0, 0.0)), (Pose2D(22.0, 0.0), Pose2D(21.0, 0.0)))]
     far_limits = demo.goal_timeouts(far)
     assert far_limits == pytest.approx({"turtle_0_g0": 30 + 3 * 100, "turtle_0_g1": 30 + 3 * 21 / 0.22}, abs=0.1)
     assert demo.mission_timeout(far, far_limits) == pytest.approx(60 + 2 * sum(far_limits.values()), abs=0.1)

@@ -217,7 +217,8 @@ def test_overhead_image_generates_the_map_first(tmp_path, config_dir: str) -> No
     assert served == str(tmp_path / "generated_map.yaml")
     assert (tmp_path / "generated_map.pgm").exists()
     # the robots were placed on the generated map's free space
-    from nimblenav import launch_gen as lg
+    from nimblenav.fleet import parse_robots
+    from nimblenav.fleet.placement import check_poses
     from nimblenav.mapping.map_files import read_map
 
-    lg.check_poses(read_map(served), [lg.RobotSpec(r["name"], r["x"], r["y"]) for r in param(cfg, "/simulator/robots")])
+    check_poses(read_map(served), parse_robots(param(cfg, "/simulator/robots"), "/simulator/robots"))
