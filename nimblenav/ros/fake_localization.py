@@ -25,53 +25,57 @@ import collections
 import threading
 import time
 import warnings
+from dataclasses import dataclass
 from typing import Deque, Optional
 
 import numpy as np
 import rospy
 import tf2_ros
-from geometry_msgs.msg import Pose, PoseArray, PoseWithCovarianceStamped, TransformStamped
+from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped, TransformStamped
 from nav_msgs.msg import Odometry
 from tf2_msgs.msg import TFMessage
 
-from nimblenav.localization import FakeLocalizer, transform, translation_quaternion
+from nimblenav.localization import FakeLocalizer, translation_quaternion
+from nimblenav.ros.msg_conv import matrix_to_pose, pose_to_matrix, transform_to_matrix
+from nimblenav.validators import as_float
 
 #: The real node's tf2 MessageFilter queue for ground truth.
 GROUND_TRUTH_QUEUE = 100
 
 
-def pose_to_matrix(pose: Pose) -> np.ndarray:
-    """4x4 transform of a geometry_msgs/Pose; ValueError for a bad quaternion."""
-    p, q = pose.position, pose.orientation
-    return transform((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+@dataclass(frozen=True)
+class FakeLocalizationConfig:
+    """The node's parameters, read once (defaults as the real node's)."""
+
+    odom_frame_id: str = "odom"
+    base_frame_id: str = "base_link"
+    global_frame_id: str = "map"
+    delta_x: float = 0.0
+    delta_y: float = 0.0
+    delta_yaw: float = 0.0
+    transform_tolerance: float = 0.1
 
 
-def matrix_to_pose(T: np.ndarray) -> Pose:
-    """geometry_msgs/Pose of a 4x4 transform."""
-    (x, y, z), (qx, qy, qz, qw) = translation_quaternion(T)
-    pose = Pose()
-    pose.position.x, pose.position.y, pose.position.z = x, y, z
-    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = qx, qy, qz, qw
-    return pose
-
-
-def transform_to_matrix(msg: TransformStamped) -> np.ndarray:
-    """4x4 transform of a geometry_msgs/TransformStamped."""
-    t, q = msg.transform.translation, msg.transform.rotation
-    return transform((t.x, t.y, t.z), (q.x, q.y, q.z, q.w))
+def load_config() -> FakeLocalizationConfig:
+    """Read the private parameters; ValueError naming one that is not a number."""
+    d = FakeLocalizationConfig()
+    return FakeLocalizationConfig(
+        odom_frame_id=str(rospy.get_param("~odom_frame_id", d.odom_frame_id)),
+        base_frame_id=str(rospy.get_param("~base_frame_id", d.base_frame_id)),
+        global_frame_id=str(rospy.get_param("~global_frame_id", d.global_frame_id)),
+        **{key: as_float(rospy.get_param(f"~{key}", getattr(d, key)), f"~{key}", finite=False)
+           for key in ("delta_x", "delta_y", "delta_yaw", "transform_tolerance")})
 
 
 class FakeLocalizationNode:
     """Ground truth in, ``map -> odom`` and the estimate out; see the module docstring."""
 
-    def __init__(self) -> None:
-        self.odom_frame = str(rospy.get_param("~odom_frame_id", "odom"))
-        self.base_frame = str(rospy.get_param("~base_frame_id", "base_link"))
-        self.global_frame = str(rospy.get_param("~global_frame_id", "map"))
-        self.tolerance = rospy.Duration.from_sec(float(rospy.get_param("~transform_tolerance", 0.1)))
-        self.localizer = FakeLocalizer(float(rospy.get_param("~delta_x", 0.0)),
-                                       float(rospy.get_param("~delta_y", 0.0)),
-                                       float(rospy.get_param("~delta_yaw", 0.0)))
+    def __init__(self, config: FakeLocalizationConfig) -> None:
+        self.odom_frame = config.odom_frame_id
+        self.base_frame = config.base_frame_id
+        self.global_frame = config.global_frame_id
+        self.tolerance = rospy.Duration.from_sec(config.transform_tolerance)
+        self.localizer = FakeLocalizer(config.delta_x, config.delta_y, config.delta_yaw)
         self._lock = threading.Lock()
         self._drain_lock = threading.Lock()
         self._pending: Deque[Odometry] = collections.deque(maxlen=GROUND_TRUTH_QUEUE)
@@ -211,7 +215,7 @@ def main() -> None:
     """Entry point of ``scripts/fake_localization``."""
     rospy.init_node("fake_localization")
     try:
-        FakeLocalizationNode()
+        FakeLocalizationNode(load_config())
     except ValueError as exc:  # bad ~delta_* parameters
         rospy.logfatal("fake_localization: %s", exc)
         raise SystemExit(1) from exc
