@@ -39,6 +39,10 @@ PGM_UNKNOWN = 205
 
 MODES = ("trinary", "scale", "raw")
 
+#: map_server's thresholds where none are given (and what map_saver writes).
+OCCUPIED_THRESH = 0.65
+FREE_THRESH = 0.196
+
 
 class MapFileError(ValueError):
     """A map YAML or image that map_server would refuse; the message names the file and field."""
@@ -52,8 +56,8 @@ class MapSpec:
     resolution: float
     origin: Tuple[float, float, float]
     negate: bool = False
-    occupied_thresh: float = 0.65
-    free_thresh: float = 0.196
+    occupied_thresh: float = OCCUPIED_THRESH
+    free_thresh: float = FREE_THRESH
     mode: str = "trinary"
 
 
@@ -182,7 +186,7 @@ def load_image_bytes(path: str) -> Tuple[np.ndarray, bool]:
 
 
 def pixels_to_grid(pixels: np.ndarray, has_alpha: bool, mode: str = "trinary", negate: bool = False,
-                   occupied_thresh: float = 0.65, free_thresh: float = 0.196) -> np.ndarray:
+                   occupied_thresh: float = OCCUPIED_THRESH, free_thresh: float = FREE_THRESH) -> np.ndarray:
     """map_server's image_loader on an (H, W, C) uint8 array; returns int8 grid, row 0 = bottom."""
     if mode not in MODES:
         raise MapFileError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -217,7 +221,7 @@ def read_map(yaml_path: str) -> OccupancyMap:
 
 
 def read_legacy_map(image_path: str, resolution: float, negate: bool = False,
-                    occupied_thresh: float = 0.65, free_thresh: float = 0.196) -> OccupancyMap:
+                    occupied_thresh: float = OCCUPIED_THRESH, free_thresh: float = FREE_THRESH) -> OccupancyMap:
     """The deprecated ``map_server <image> <resolution>`` form: origin 0, trinary mode."""
     resolution = as_float(resolution, "resolution (metres per pixel)", minimum=0, exclusive_minimum=True,
                           error=MapFileError)
@@ -272,10 +276,9 @@ def map_yaml_text(image_name: str, resolution: float, origin: Sequence[float],
     """The YAML map_saver writes (``mode`` appended only when asked for)."""
     x, y, yaw = _yaw_from(origin)
     text = (f"image: {image_name}\nresolution: {resolution:f}\norigin: [{x:f}, {y:f}, {yaw:f}]\n"
-            "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n\n")
+            f"negate: 0\noccupied_thresh: {OCCUPIED_THRESH:g}\nfree_thresh: {FREE_THRESH:g}\n\n")
     if mode is not None:
-        if mode not in MODES:
-            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+        as_choice(mode, "mode", MODES)
         text = text[:-1] + f"mode: {mode}\n\n"
     return text
 

@@ -84,6 +84,7 @@ from nimblenav.mission import (
     summary_lines,
     write_summary,
 )
+from nimblenav.ros.msg_conv import grid_from_msg
 
 EXIT_OK, EXIT_FAILED, EXIT_REFUSED = 0, 1, 2
 
@@ -153,9 +154,7 @@ def path_length(poses: List[PoseStamped]) -> float:
 
 def map_check_from_msg(msg: OccupancyGrid, refuse_occupied: bool) -> MapCheck:
     """A mission map check for an OccupancyGrid message."""
-    import numpy as np  # only needed here
-
-    grid = np.asarray(msg.data, dtype=np.int8).reshape(msg.info.height, msg.info.width)
+    grid = grid_from_msg(msg)
     origin = (msg.info.origin.position.x, msg.info.origin.position.y)
     return grid_check(grid, msg.info.resolution, origin, refuse_occupied=refuse_occupied)
 

@@ -9,20 +9,48 @@ publishes nothing until ``/clock`` ticks, as the real node does.
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 from typing import List, Optional
 
 import rospy
 from nav_msgs.msg import MapMetaData, OccupancyGrid
 from nav_msgs.srv import GetMap, GetMapResponse, LoadMap, LoadMapResponse
 
-from nimblenav.mapping.map_files import MapFileError, OccupancyMap, read_legacy_map, read_map
+from nimblenav.mapping.map_files import (
+    FREE_THRESH,
+    OCCUPIED_THRESH,
+    MapFileError,
+    OccupancyMap,
+    read_legacy_map,
+    read_map,
+)
 from nimblenav.ros.msg_conv import occupancy_map_to_msg
 
 USAGE = ("Usage: map_server <map.yaml>\n"
          "       map_server <map> <resolution>   (deprecated: origin 0, trinary mode)")
 
 
-def load_from_args(args: List[str]) -> OccupancyMap:
+@dataclass(frozen=True)
+class MapServerConfig:
+    """The node's parameters, read once (defaults as the real node's)."""
+
+    frame_id: str = "map"
+    # Only the deprecated ``map_server <image> <resolution>`` form reads these three.
+    negate: bool = False
+    occupied_thresh: float = OCCUPIED_THRESH
+    free_thresh: float = FREE_THRESH
+
+
+def load_config() -> MapServerConfig:
+    """Read the private parameters."""
+    d = MapServerConfig()
+    return MapServerConfig(frame_id=str(rospy.get_param("~frame_id", d.frame_id)),
+                           negate=bool(rospy.get_param("~negate", d.negate)),
+                           occupied_thresh=float(rospy.get_param("~occupied_thresh", d.occupied_thresh)),
+                           free_thresh=float(rospy.get_param("~free_thresh", d.free_thresh)))
+
+
+def load_from_args(args: List[str], config: MapServerConfig) -> OccupancyMap:
     """The map named on the command line, in either of map_server's two forms."""
     if len(args) == 1:
         return read_map(args[0])
@@ -32,9 +60,7 @@ def load_from_args(args: List[str]) -> OccupancyMap:
         except ValueError:
             raise MapFileError(f"resolution '{args[1]}' is not a number\n{USAGE}") from None
         rospy.logwarn("Using deprecated map server interface. Please switch to new interface")
-        return read_legacy_map(args[0], resolution, bool(rospy.get_param("~negate", 0)),
-                               float(rospy.get_param("~occupied_thresh", 0.65)),
-                               float(rospy.get_param("~free_thresh", 0.196)))
+        return read_legacy_map(args[0], resolution, config.negate, config.occupied_thresh, config.free_thresh)
     raise MapFileError(USAGE)
 
 
@@ -81,13 +107,14 @@ def wait_for_valid_time() -> None:
 def main(argv: Optional[List[str]] = None) -> None:
     args = rospy.myargv(argv if argv is not None else sys.argv)[1:]
     rospy.init_node("map_server", anonymous=True)
+    config = load_config()
     try:
-        occ = load_from_args(args)
+        occ = load_from_args(args, config)
     except MapFileError as exc:
         rospy.logfatal("map_server could not load the map: %s", exc)
         sys.exit(255)  # the real node exits with -1
     wait_for_valid_time()
     if rospy.is_shutdown():
         return
-    MapServer(occ, rospy.get_param("~frame_id", "map"))
+    MapServer(occ, config.frame_id)
     rospy.spin()
