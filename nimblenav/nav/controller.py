@@ -37,7 +37,8 @@ from typing import List, Optional, Tuple
 import numpy as np
 from skimage.graph import MCP
 
-from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION, Costmap, inflation_cost
+from nimblenav.nav import footprint as fpk
+from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, Costmap, inflation_cost
 from nimblenav.nav.geometry import Pose2D, shortest_angular_distance
 from nimblenav.nav.params import TrajectoryPlannerParams
 
@@ -59,81 +60,25 @@ class ControlResult:
     local_plan: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
-def _outline_points(footprint: np.ndarray, resolution: float) -> np.ndarray:
-    """Points around the polygon, consecutive ones (cyclically) at most 0.99 cells apart."""
-    spacing = 0.99 * resolution
-    pts = []
-    for i in range(len(footprint)):
-        a, b = footprint[i], footprint[(i + 1) % len(footprint)]
-        n = max(1, int(math.ceil(math.hypot(*(b - a)) / spacing)))
-        pts.append(a + (np.arange(n)[:, None] / n) * (b - a))
-    return np.vstack(pts)
-
-
-_OUTLINE_CACHE: dict = {}
-
-
 def footprint_cost(costmap: Costmap, poses: np.ndarray, footprint: Optional[np.ndarray] = None) -> np.ndarray:
     """CostmapModel::footprintCost at each of (N, 3) poses: -1 where illegal, else the worst cost.
 
-    A polygon footprint is illegal when its outline crosses a lethal or unknown cell, or its centre
-    is off the map; a legal one scores the worst cell under its outline or centre (a footprint of
-    fewer than 3 points is a circle: ``Costmap.footprint_cells_cost``).
-
-    The outline's cells are found exactly (a supercover of its edges), not by sampling: points
-    along the edges at most one cell apart, and where two consecutive points lie in diagonal
-    neighbours, the one corner cell the segment between them crosses. Sampling alone (as
-    ``Costmap.footprint_cells_cost`` does, every half cell) misses a cell the outline only clips
-    at a corner, which at the tip of a one-cell-thick wall let the padded footprint over a lethal
-    cell and, a centimetre later, made the same motion illegal, wedging the robot.
-    ``footprint`` replaces the costmap's (padded) polygon, e.g. by the unpadded body.
+    The footprint kernel's ``footprint.footprint_cost`` on ``costmap``: a polygon is illegal when
+    its outline (its cells exactly, a corner clip included) crosses a lethal or unknown cell, or its
+    centre is off the map; a legal one scores the worst cell under its outline or centre; fewer
+    than 3 points is a circle (the centre cell). ``footprint`` replaces the costmap's (padded)
+    polygon, e.g. by the unpadded body. Sampling the outline instead once let the padded footprint
+    over a lethal wall tip it only clipped and, a centimetre later, made the same motion illegal,
+    wedging the robot (issue 7).
     """
-    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
-    fp = np.asarray(costmap.footprint if footprint is None else footprint, dtype=float)
-    if len(fp) < 3:
-        return costmap.footprint_cells_cost(poses)
-    key = (fp.tobytes(), costmap.resolution)
-    outline = _OUTLINE_CACHE.get(key)
-    if outline is None:
-        # closed: the first point again at the end, so point i's successor is i + 1 (views, no roll)
-        pts = _outline_points(fp, costmap.resolution)
-        outline = _OUTLINE_CACHE.setdefault(key, np.vstack((pts, pts[:1])))
-    inv = 1.0 / costmap.resolution
-    grid = np.pad(costmap.costs, 1, constant_values=NO_INFORMATION)
-    h2, w2 = grid.shape
-    flat = grid.ravel()
-    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-    # cell coordinates of the outline points, (N, M + 1), shifted by one for the grid padded with
-    # unknown cells and clipped into it (a point off the grid reads unknown: the pose is illegal
-    # whatever cells its segments are said to cross)
-    ox, oy = (poses[:, 0:1] - costmap.origin[0]) * inv + 1.0, (poses[:, 1:2] - costmap.origin[1]) * inv + 1.0
-    fx = np.clip(ox + (c * (outline[None, :, 0] * inv) - s * (outline[None, :, 1] * inv)), 0.0, w2 - 1e-6)
-    fy = np.clip(oy + (s * (outline[None, :, 0] * inv) + c * (outline[None, :, 1] * inv)), 0.0, h2 - 1e-6)
-    ixf, iyf = np.floor(fx), np.floor(fy)
-    ix, iy = ixf.astype(np.intp), iyf.astype(np.intp)
-    # Between points i and i + 1 (at most a cell apart) a diagonal step crosses one corner cell:
-    # where the segment meets the column boundary x = max(ix_i, ix_i+1) below row iy_i's top, it
-    # passes through (ix_i+1, iy_i), else through (ix_i, iy_i+1). For a straight step both of
-    # these are the two end cells, so the rule needs no special case.
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = (np.maximum(ixf[:, :-1], ixf[:, 1:]) - fx[:, :-1]) / (fx[:, 1:] - fx[:, :-1])
-        x_first = np.floor(fy[:, :-1] + t * (fy[:, 1:] - fy[:, :-1])) == iyf[:, :-1]
-    cell = iy * w2 + ix
-    corner = np.where(x_first, iy[:, :-1] * w2 + ix[:, 1:], iy[:, 1:] * w2 + ix[:, :-1])
-    worst = np.maximum(flat.take(cell).max(axis=1), flat.take(corner).max(axis=1))
-    cx = (poses[:, 0] - costmap.origin[0]) * inv
-    cy = (poses[:, 1] - costmap.origin[1]) * inv
-    inside = (cx >= 0) & (cx < costmap.width) & (cy >= 0) & (cy < costmap.height)
-    centre = flat.take(np.clip(np.floor(cy) + 1, 0, h2 - 1).astype(np.intp) * w2
-                       + np.clip(np.floor(cx) + 1, 0, w2 - 1).astype(np.intp))
-    bad = (worst >= LETHAL_OBSTACLE) | ~inside
-    return np.where(bad, -1, np.maximum(worst, centre).astype(np.int32)).astype(np.int32)
+    fp = costmap.footprint if footprint is None else footprint
+    # padded afresh: the costs may have been changed in place since the costmap's last update
+    return fpk.footprint_cost(fpk.padded_grid(costmap.costs), costmap.origin, costmap.resolution, poses, fp)
 
 
 def _body(costmap: Costmap) -> np.ndarray:
     """The footprint without ``footprint_padding`` (costmap_2d's padFootprint undone)."""
-    fp = np.asarray(costmap.footprint, dtype=float)
-    return fp - np.sign(fp) * float(getattr(costmap.params, "footprint_padding", 0.0))
+    return fpk.unpad(costmap.footprint, float(getattr(costmap.params, "footprint_padding", 0.0)))
 
 
 def _side_band_threshold(costmap: Costmap) -> Optional[int]:

@@ -26,15 +26,11 @@ from typing import Dict, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
-from skimage.draw import polygon as draw_polygon
 
+from nimblenav.nav import footprint as fpk
+from nimblenav.nav.cost_values import FREE_SPACE, INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION
 from nimblenav.nav.geometry import Pose2D, transform_points
 from nimblenav.nav.params import CostmapParams
-
-FREE_SPACE = 0
-INSCRIBED_INFLATED_OBSTACLE = 253
-LETHAL_OBSTACLE = 254
-NO_INFORMATION = 255
 
 
 def static_layer_costs(data: np.ndarray, track_unknown_space: bool = True, unknown_cost_value: int = -1,
@@ -142,43 +138,6 @@ def scan_to_points(ranges: Sequence[float], angle_min: float, angle_increment: f
     r, angles = r[keep], angles[keep]
     local = np.column_stack((r * np.cos(angles), r * np.sin(angles)))
     return transform_points(sensor_pose, local), r
-
-
-def _padded_index(fx: np.ndarray, fy: np.ndarray, w2: int, h2: int) -> np.ndarray:
-    """Flat index into a grid padded by one cell on each side, for fractional cell coordinates.
-
-    Coordinates off the map land in the border (NO_INFORMATION); clipping the padded index is
-    exact, since every cell left or right of (above or below) the map reads the same border value.
-    """
-    mx = np.clip(np.floor(fx) + 1, 0, w2 - 1).astype(np.intp)
-    my = np.clip(np.floor(fy) + 1, 0, h2 - 1).astype(np.intp)
-    return my * w2 + mx
-
-
-def polygon_outline_cells(vertices: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Every cell a closed polygon's edges pass through (a supercover), for vertices in cell units.
-
-    ``vertices`` (K, 2) are (x, y) in cells (cell (mx, my) spans [mx, mx + 1) x [my, my + 1)).
-    Each edge is cut where it crosses a cell boundary; the cell holding the middle of each piece
-    is one the edge passes through. Returns ``(mx, my)`` integer arrays (duplicates possible).
-    All edges at once: this runs at every costmap update of every robot.
-    """
-    a = np.asarray(vertices, dtype=float).reshape(-1, 2)
-    d = np.roll(a, -1, axis=0) - a
-    lo, hi = np.minimum(a, a + d), np.maximum(a, a + d)
-    first = np.floor(lo) + 1.0  # the first boundary strictly after lo (per edge and axis)
-    n = np.maximum(np.ceil(hi) - first, 0.0)  # boundaries strictly inside (lo, hi)
-    k = first[:, None, :] + np.arange(int(n.max()) if n.size else 0)[None, :, None]  # (K, M, 2)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = (k - a[:, None, :]) / d[:, None, :]
-    t = np.where(np.arange(k.shape[1])[None, :, None] < n[:, None, :], t, 1.0)  # unused slots: the end
-    t = np.sort(np.concatenate((np.zeros((len(a), 1)), np.ones((len(a), 1)), t.reshape(len(a), -1)), axis=1),
-                axis=1)
-    mid = (t[:, :-1] + t[:, 1:]) / 2.0
-    # and the vertices' own cells (a vertex on a cell boundary lies in the cell above/right of it)
-    mx = np.concatenate((np.floor(a[:, 0]), np.floor(a[:, 0:1] + mid * d[:, 0:1]).ravel()))
-    my = np.concatenate((np.floor(a[:, 1]), np.floor(a[:, 1:2] + mid * d[:, 1:2]).ravel()))
-    return mx.astype(np.int64), my.astype(np.int64)
 
 
 class Costmap:
@@ -382,21 +341,9 @@ class Costmap:
         always legal) -- and nothing else: a mark beside the footprint (a wall tip by its corner)
         is kept.
         """
-        poly = transform_points(robot, self.footprint)
-        cells = np.column_stack(((poly[:, 0] - self.origin[0]) / self.resolution,
-                                 (poly[:, 1] - self.origin[1]) / self.resolution))
-        if len(self.footprint) < 3:
-            mask = np.zeros(self.obstacles.shape, dtype=np.uint8)
-            cv2.fillConvexPoly(mask, np.round(cells - 0.5).astype(np.int32), 1)
-            self.obstacles[mask.astype(bool)] = FREE_SPACE
-            return
-        # skimage's polygon takes pixel centres at integer coordinates: cell (mx, my) has its
-        # centre at (mx + 0.5, my + 0.5) in ``cells``
-        rr, cc = draw_polygon(cells[:, 1] - 0.5, cells[:, 0] - 0.5, shape=self.obstacles.shape)
-        self.obstacles[rr, cc] = FREE_SPACE
-        mx, my = polygon_outline_cells(cells)
-        inside = (mx >= 0) & (mx < self.width) & (my >= 0) & (my < self.height)
-        self.obstacles[my[inside], mx[inside]] = FREE_SPACE
+        fp = fpk.polygon(self.footprint, self.params.robot_radius)  # (a circle: its 16-gon)
+        mx, my = fpk.footprint_cells(fp, robot, self.origin, self.resolution, self.obstacles.shape)
+        self.obstacles[my, mx] = FREE_SPACE
 
     def update(self, robot: Pose2D) -> None:
         """One costmap update cycle (UpdateMap): move the window, apply observations, re-inflate.
@@ -520,39 +467,17 @@ class Costmap:
             self.obstacles[rr0:rr1, cc0:cc1] = keep[rr0:rr1, cc0:cc1]
         self.update_full()
 
-    def footprint_cells_cost(self, poses: np.ndarray, spacing: Optional[float] = None) -> np.ndarray:
+    def footprint_cells_cost(self, poses: np.ndarray) -> np.ndarray:
         """Worst cost under the footprint outline at each of (N, 3) poses; -1 where the pose is illegal.
 
-        base_local_planner's CostmapModel::footprintCost: a polygon footprint is illegal when its
-        outline touches a lethal or unknown cell (or the centre is off the map); a footprint of
-        fewer than 3 points is a circle and is illegal on inscribed, lethal or unknown cells.
+        base_local_planner's CostmapModel::footprintCost, by the footprint kernel
+        (``footprint.footprint_cost``, as the controller's ``footprint_cost``): a polygon footprint
+        is illegal when its outline touches a lethal or unknown cell (or the centre is off the
+        map); a footprint of fewer than 3 points is a circle and is illegal on inscribed, lethal or
+        unknown cells. Fixed (issue 16): the outline was sampled every half cell here and missed a
+        cell that a corner of the outline only clips; its cells are now found exactly.
         """
-        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
-        outline = self._outline(spacing)
-        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        inv = 1.0 / self.resolution
-        # This is the controller's hot loop (about 20k poses x 30 outline points per cycle): cell
-        # indices straight away, clipped into a grid padded with one NO_INFORMATION cell (a cell off
-        # the map reads as unknown), one flat gather, uint8 throughout.
-        w2, h2 = self.width + 2, self.height + 2
-        fx = (poses[:, 0:1] - self.origin[0] + c * outline[None, :, 0] - s * outline[None, :, 1]) * inv
-        fy = (poses[:, 1:2] - self.origin[1] + s * outline[None, :, 0] + c * outline[None, :, 1]) * inv
-        flat = self._padded_costs().ravel()
-        cost = flat.take(_padded_index(fx, fy, w2, h2))
-        worst = cost.max(axis=1)
-        cx = (poses[:, 0] - self.origin[0]) * inv
-        cy = (poses[:, 1] - self.origin[1]) * inv
-        cin = (cx >= 0) & (cx < self.width) & (cy >= 0) & (cy < self.height)
-        centre = flat.take(_padded_index(cx, cy, w2, h2))
-        if len(self.footprint) >= 3:
-            # LETHAL (254) or NO_INFORMATION (255) anywhere on the outline, or the centre off the map
-            bad = (worst >= LETHAL_OBSTACLE) | ~cin
-            # a legal footprint scores the worst outline cell (footprintCost) or its centre cell
-            result = np.where(bad, -1, np.maximum(worst, centre).astype(np.int32))
-        else:
-            bad = centre >= INSCRIBED_INFLATED_OBSTACLE
-            result = np.where(bad, -1, centre.astype(np.int32))
-        return result.astype(np.int32)
+        return fpk.footprint_cost(self._padded_costs(), self.origin, self.resolution, poses, self.footprint)
 
     def _padded_costs(self) -> np.ndarray:
         """``costs`` with a one-cell NO_INFORMATION border, cached until ``costs`` changes."""
@@ -561,24 +486,3 @@ class Costmap:
             self._pad = np.pad(self.costs, 1, constant_values=NO_INFORMATION)
             self._pad_key = key
         return self._pad
-
-    def _outline(self, spacing: Optional[float]) -> np.ndarray:
-        spacing = spacing or self.resolution * 0.5
-        cached = getattr(self, "_outline_cache", None)
-        if cached is not None and cached[0] == spacing:
-            return cached[1]
-        out = self._make_outline(spacing)
-        self._outline_cache = (spacing, out)
-        return out
-
-    def _make_outline(self, spacing: float) -> np.ndarray:
-        fp = self.footprint if len(self.footprint) >= 3 else np.zeros((1, 2))
-        if len(fp) < 3:
-            return fp
-        pts = []
-        for i in range(len(fp)):
-            a, b = fp[i], fp[(i + 1) % len(fp)]
-            n = max(1, int(math.ceil(np.hypot(*(b - a)) / spacing)))
-            t = np.arange(n)[:, None] / n
-            pts.append(a + t * (b - a))
-        return np.vstack(pts)

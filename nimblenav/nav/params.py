@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
+from nimblenav.nav import footprint as fpk
 from nimblenav.validators import as_bool, as_choice, as_float
 
 Tree = Mapping[str, Any]
@@ -59,16 +60,13 @@ def parse_footprint(value: Any) -> List[Tuple[float, float]]:
 
 
 def footprint_from_radius(radius: float) -> List[Tuple[float, float]]:
-    """costmap_2d::makeFootprintFromRadius: a 16-gon of the given radius."""
-    n = 16
-    return [(radius * math.cos(2 * math.pi * i / n), radius * math.sin(2 * math.pi * i / n)) for i in range(n)]
+    """costmap_2d::makeFootprintFromRadius: a 16-gon of the given radius (``footprint.circle``)."""
+    return [(x, y) for x, y in fpk.circle(radius).tolist()]
 
 
 def pad_footprint(points: Sequence[Tuple[float, float]], padding: float) -> List[Tuple[float, float]]:
-    """costmap_2d::padFootprint: move every point outwards by ``padding`` along the signs of x and y."""
-    def sign0(v: float) -> float:
-        return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
-    return [(x + sign0(x) * padding, y + sign0(y) * padding) for x, y in points]
+    """costmap_2d::padFootprint (``footprint.pad``): every point moved outwards by ``padding`` along its signs."""
+    return [(x, y) for x, y in fpk.pad(points, padding).tolist()]
 
 
 def footprint_radii(points: Sequence[Tuple[float, float]]) -> Tuple[float, float]:

@@ -141,7 +141,8 @@ def test_footprint_cost_flags_a_lethal_outline() -> None:
 def test_footprint_cost_matches_a_per_pose_reference(circle: bool) -> None:
     """The vectorised footprintCost against a plain loop: outline cells, centre, off-map = unknown.
 
-    ``circle``: no footprint, so the robot_radius circle (a polygon, as costmap_2d makes it).
+    ``circle``: no footprint, so the robot_radius circle (a polygon, as costmap_2d makes it). The
+    outline's cells are every cell an edge meets (exact, issue 16: no longer the half-cell samples).
     """
     rng = np.random.default_rng(3)
     fp = [] if circle else [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
@@ -152,7 +153,6 @@ def test_footprint_cost_matches_a_per_pose_reference(circle: bool) -> None:
     cm.update_full = None  # the costs are set by hand; nothing may recompute them
     poses = np.column_stack((rng.uniform(-0.7, 0.7, 300), rng.uniform(-0.6, 0.6, 300), rng.uniform(-4, 4, 300)))
     got = cm.footprint_cells_cost(poses)
-    outline = cm._outline(None)
 
     def cell_cost(x: float, y: float) -> int:
         mx, my = math.floor((x - cm.origin[0]) / cm.resolution), math.floor((y - cm.origin[1]) / cm.resolution)
@@ -165,7 +165,13 @@ def test_footprint_cost_matches_a_per_pose_reference(circle: bool) -> None:
             ref = -1 if centre >= 253 else centre
         else:
             c, s = math.cos(th), math.sin(th)
-            cells = [cell_cost(x + c * ox - s * oy, y + s * ox + c * oy) for ox, oy in outline]
+            poly = np.array([((x + c * ox - s * oy - cm.origin[0]) / cm.resolution,
+                              (y + s * ox + c * oy - cm.origin[1]) / cm.resolution) for ox, oy in cm.footprint])
+            cells = [cell_cost(cm.origin[0] + (mx + 0.5) * cm.resolution, cm.origin[1] + (my + 0.5) * cm.resolution)
+                     for a, b in zip(poly, np.roll(poly, -1, axis=0))
+                     for mx in range(math.floor(min(a[0], b[0])) - 1, math.floor(max(a[0], b[0])) + 2)
+                     for my in range(math.floor(min(a[1], b[1])) - 1, math.floor(max(a[1], b[1])) + 2)
+                     if _segment_meets_box(a, b, mx, my, mx + 1, my + 1)]
             ref = -1 if (max(cells) >= 254 or not on_map) else max(*cells, centre)
         assert g == ref, (x, y, th)
 
@@ -279,7 +285,7 @@ def _segment_meets_box(a: np.ndarray, b: np.ndarray, x0: float, y0: float, x1: f
 
 @pytest.mark.parametrize("seed", range(5))
 def test_polygon_outline_cells_is_the_supercover(seed: int) -> None:
-    from nimblenav.nav.costmap import polygon_outline_cells
+    from nimblenav.nav.footprint import polygon_outline_cells
 
     rng = np.random.default_rng(seed)
     for _ in range(20):

@@ -1,0 +1,265 @@
+"""The one footprint kernel: the cells a robot's footprint covers, and its cost, at many poses (ROS-free numpy).
+
+Every footprint question of the stand-in move_base goes through here, so the controller's
+collision check, the costmap's ``footprint_cells_cost`` and the obstacle layer's footprint
+clearing read the same cells:
+
+* ``outline_cells`` / ``polygon_outline_cells``: an exact supercover of each edge of the polygon,
+  every cell the edge passes through, a cell it only clips at a corner included;
+* ``inside_cells``: the cells whose centre is inside; ``footprint_cells``: both (what the
+  obstacle layer clears under the robot);
+* ``footprint_cost``: base_local_planner's ``CostmapModel::footprintCost`` at (N, 3) poses, the
+  controller's hot loop;
+* ``pad`` / ``unpad``: costmap_2d's ``padFootprint`` and its inverse;
+* the circular robot: a footprint of fewer than 3 points is a circle of the robot radius
+  (``polygon`` makes costmap_2d's 16-gon of it; ``footprint_cost`` reads the centre cell only, as
+  CostmapModel does: inflation has already grown the obstacles by the inscribed radius).
+
+Cell (mx, my) spans [mx, mx + 1) x [my, my + 1) in cell units, ``(x - origin) / resolution``; a
+point on a boundary lies in the cell above/right of it. Per-pose arrays are (points, poses), so
+the per-pose reductions run down contiguous rows (numpy reduces along a short last axis ~20x
+slower). Plain array code, one pass per step, kept compilable as it stands (issue 18: numba).
+
+Why the outline is exact: it is walked in points at most ``OUTLINE_SPACING`` (< 1) cells apart,
+so two consecutive points lie in the same or in neighbouring cells in x and in y; the segment
+between them crosses their two cells and, where both x and y change, one corner cell, which the
+segment's crossing of the column boundary picks. Sampling the outline alone, however densely,
+misses a cell that a corner of the outline only clips.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import Sequence, Tuple
+
+import numpy as np
+
+from nimblenav.nav.cost_values import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION
+
+# cells between consecutive outline points: below one, so they are at most one cell apart in x and y
+OUTLINE_SPACING = 0.99
+CIRCLE_SIDES = 16  # costmap_2d::makeFootprintFromRadius
+# float64 elements per temporary in footprint_cost's pose blocks (256 KiB: within L2 alongside the rest)
+BLOCK_ELEMENTS = 1 << 15
+
+
+# ---------------------------------------------------------------------- polygons
+def circle(radius: float) -> np.ndarray:
+    """costmap_2d::makeFootprintFromRadius: the (16, 2) polygon of a circular robot."""
+    n = CIRCLE_SIDES
+    # math.cos/sin (not numpy's SIMD ones) so the vertices equal the C++ loop's to the last bit
+    return np.array([(radius * math.cos(2 * math.pi * i / n), radius * math.sin(2 * math.pi * i / n))
+                     for i in range(n)], dtype=float).reshape(-1, 2)
+
+
+def polygon(footprint: np.ndarray, robot_radius: float) -> np.ndarray:
+    """The footprint as a (K >= 3, 2) polygon: itself, or the circle of ``robot_radius`` for fewer than 3 points."""
+    fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
+    return circle(robot_radius) if len(fp) < 3 else fp
+
+
+def pad(footprint: np.ndarray, padding: float) -> np.ndarray:
+    """costmap_2d::padFootprint: every point moved outwards by ``padding`` along the signs of x and y."""
+    fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
+    return fp + np.sign(fp) * float(padding)
+
+
+def unpad(footprint: np.ndarray, padding: float) -> np.ndarray:
+    """``pad`` undone: the robot's body from the costmap's padded footprint (a point keeps its sign)."""
+    fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
+    return fp - np.sign(fp) * float(padding)
+
+
+@lru_cache(maxsize=64)
+def _closed_outline(fp_bytes: bytes, spacing: float) -> np.ndarray:
+    fp = np.frombuffer(fp_bytes, dtype=float).reshape(-1, 2)
+    pts = []
+    for i in range(len(fp)):
+        a, b = fp[i], fp[(i + 1) % len(fp)]
+        n = max(1, int(math.ceil(math.hypot(*(b - a)) / spacing)))
+        pts.append(a + (np.arange(n)[:, None] / n) * (b - a))
+    pts.append(fp[:1])  # closed, so point i's successor is i + 1 (slices, no roll)
+    out = np.vstack(pts)
+    out.setflags(write=False)  # shared by every caller through the cache
+    return out
+
+
+def outline_points(footprint: np.ndarray, spacing: float) -> np.ndarray:
+    """(M + 1, 2) points around the polygon, closed (point 0 again last), consecutive ones at most ``spacing`` apart.
+
+    Cached per polygon and spacing (the controller asks for the same few every cycle); read-only.
+    """
+    fp = np.ascontiguousarray(footprint, dtype=float).reshape(-1, 2)
+    return _closed_outline(fp.tobytes(), float(spacing))
+
+
+# ---------------------------------------------------------------------- outline cells
+def _cell_coords(poses: np.ndarray, outline: np.ndarray, origin: Sequence[float],
+                 resolution: float) -> Tuple[np.ndarray, np.ndarray]:
+    """(M + 1, N) cell coordinates of the body-frame ``outline`` at each pose, shifted by +1.
+
+    The shift is the frame of a grid padded by one cell (``padded_grid``); ``outline_cells``
+    undoes it on the integer cells, so it and ``footprint_cost`` read bit-identical coordinates.
+    In place where possible: these are the kernel's largest arrays.
+    """
+    inv = 1.0 / resolution
+    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+    ux, uy = outline[:, 0:1] * inv, outline[:, 1:2] * inv
+    fx = c * ux
+    fx -= s * uy
+    fx += (poses[:, 0] - origin[0]) * inv + 1.0
+    fy = s * ux
+    fy += c * uy
+    fy += (poses[:, 1] - origin[1]) * inv + 1.0
+    return fx, fy
+
+
+def _corner_beside(fx: np.ndarray, fy: np.ndarray, ixf: np.ndarray, iyf: np.ndarray) -> np.ndarray:
+    """(M, N): is the corner cell between points i and i + 1 the one beside point i (column i + 1, row i)?
+
+    Where the segment meets the column boundary ``x = max(ix_i, ix_i+1)`` still in row ``iy_i``
+    it passes through (ix_i+1, iy_i), else through (ix_i, iy_i+1). For a straight step both are
+    end cells, so the rule needs no special case (a vertical step divides by zero: NaN, False).
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.maximum(ixf[:-1], ixf[1:])
+        t -= fx[:-1]
+        t /= fx[1:] - fx[:-1]
+        y = fy[1:] - fy[:-1]
+        y *= t
+        y += fy[:-1]
+        return np.floor(y, out=y) == iyf[:-1]
+
+
+def outline_cells(footprint: np.ndarray, poses: np.ndarray, origin: Sequence[float],
+                  resolution: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Every cell the polygon's outline passes through at each of (N, 3) poses (an exact supercover).
+
+    Returns ``(mx, my)``, int64 arrays (2M + 1, N): column n holds pose n's cells (duplicates
+    possible, off-map cells included). The cells ``footprint_cost`` reads, exactly.
+    """
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    outline = outline_points(footprint, OUTLINE_SPACING * resolution)
+    fx, fy = _cell_coords(poses, outline, origin, resolution)
+    ixf, iyf = np.floor(fx), np.floor(fy)
+    beside = _corner_beside(fx, fy, ixf, iyf)
+    mx = np.concatenate((ixf, np.where(beside, ixf[1:], ixf[:-1]))) - 1.0
+    my = np.concatenate((iyf, np.where(beside, iyf[:-1], iyf[1:]))) - 1.0
+    return mx.astype(np.int64), my.astype(np.int64)
+
+
+def polygon_outline_cells(vertices: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Every cell a closed polygon's edges pass through (a supercover), for (K, 2) vertices in cell units.
+
+    Returns ``(mx, my)`` integer arrays (duplicates possible).
+    """
+    mx, my = outline_cells(vertices, np.zeros((1, 3)), (0.0, 0.0), 1.0)
+    return mx.ravel(), my.ravel()
+
+
+# ---------------------------------------------------------------------- inside cells
+def inside_cells(vertices: np.ndarray, shape: Tuple[int, int]) -> Tuple[np.ndarray, np.ndarray]:
+    """The cells of a (rows, cols) ``shape`` grid whose centre is inside the polygon (even-odd rule).
+
+    ``vertices`` (K, 2) in cell units. A centre exactly on an edge may fall either way; that cell
+    is an outline cell anyway (``footprint_cells``). Only the polygon's bounding box is tested.
+    """
+    v = np.asarray(vertices, dtype=float).reshape(-1, 2)
+    h, w = shape
+    # centres (mx + 0.5) within the bounding box, clipped to the grid
+    x0, y0 = (max(0, int(math.floor(q - 0.5))) for q in v.min(axis=0))
+    x1, y1 = int(min(w, math.ceil(v[:, 0].max()))), int(min(h, math.ceil(v[:, 1].max())))
+    if x1 <= x0 or y1 <= y0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    my, mx = np.mgrid[y0:y1, x0:x1]
+    px, py = mx.ravel() + 0.5, my.ravel() + 0.5
+    a, b = v[:, None, :], np.roll(v, -1, axis=0)[:, None, :]
+    straddles = (a[..., 1] > py) != (b[..., 1] > py)  # (K, P): the edge spans the centre's row
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x_cross = a[..., 0] + (py - a[..., 1]) * (b[..., 0] - a[..., 0]) / (b[..., 1] - a[..., 1])
+    inside = (np.count_nonzero(straddles & (px < x_cross), axis=0) % 2) == 1
+    return mx.ravel()[inside].astype(np.int64), my.ravel()[inside].astype(np.int64)
+
+
+def footprint_cells(footprint: np.ndarray, pose: Sequence[float], origin: Sequence[float], resolution: float,
+                    shape: Tuple[int, int]) -> Tuple[np.ndarray, np.ndarray]:
+    """The on-grid cells under the polygon at ``pose``: centre inside, or passed by the outline.
+
+    What the obstacle layer clears under the robot: the outline part is ``outline_cells``, so the
+    robot's own pose reads cleared cells in ``footprint_cost``. Returns ``(mx, my)`` (duplicates possible).
+    """
+    fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    verts = np.column_stack(((pose[0] + c * fp[:, 0] - s * fp[:, 1] - origin[0]) / resolution,
+                             (pose[1] + s * fp[:, 0] + c * fp[:, 1] - origin[1]) / resolution))
+    imx, imy = inside_cells(verts, shape)
+    omx, omy = outline_cells(fp, np.asarray(pose, dtype=float)[None, :3], origin, resolution)
+    omx, omy = omx.ravel(), omy.ravel()
+    on = (omx >= 0) & (omx < shape[1]) & (omy >= 0) & (omy < shape[0])
+    return np.concatenate((imx, omx[on])), np.concatenate((imy, omy[on]))
+
+
+# ---------------------------------------------------------------------- cost
+def padded_grid(costs: np.ndarray) -> np.ndarray:
+    """``costs`` with a one-cell NO_INFORMATION border: what ``footprint_cost`` reads (off the map = unknown)."""
+    return np.pad(np.asarray(costs, dtype=np.uint8), 1, constant_values=NO_INFORMATION)
+
+
+def _padded_index(fx: np.ndarray, fy: np.ndarray, w2: int, h2: int) -> np.ndarray:
+    """Flat index into the padded grid of unshifted fractional cell coordinates.
+
+    Coordinates off the map land in the border; clipping the padded index is exact, since every
+    cell left or right of (above or below) the map reads the same border value.
+    """
+    mx = np.clip(np.floor(fx) + 1, 0, w2 - 1).astype(np.intp)
+    my = np.clip(np.floor(fy) + 1, 0, h2 - 1).astype(np.intp)
+    return my * w2 + mx
+
+
+def footprint_cost(grid: np.ndarray, origin: Sequence[float], resolution: float, poses: np.ndarray,
+                   footprint: np.ndarray) -> np.ndarray:
+    """CostmapModel::footprintCost at each of (N, 3) poses: -1 where illegal, else the worst cost (int32 (N,)).
+
+    ``grid`` is the costmap's costs padded by ``padded_grid``. A polygon footprint is illegal when
+    its outline crosses a lethal or unknown cell (off the map reads unknown), or its centre is off
+    the map; a legal one scores the worst cell under its outline (``outline_cells``) or centre.
+    A footprint of fewer than 3 points is a circle: illegal where its centre cell is inscribed,
+    lethal or unknown, else that cell's cost.
+    """
+    poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+    fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
+    h2, w2 = grid.shape
+    flat = grid.ravel()
+    inv = 1.0 / resolution
+    cx = (poses[:, 0] - origin[0]) * inv
+    cy = (poses[:, 1] - origin[1]) * inv
+    centre = flat.take(_padded_index(cx, cy, w2, h2))
+    if len(fp) < 3:
+        return np.where(centre >= INSCRIBED_INFLATED_OBSTACLE, -1, centre.astype(np.int32)).astype(np.int32)
+    inside = (cx >= 0) & (cx < w2 - 2) & (cy >= 0) & (cy < h2 - 2)
+    outline = outline_points(fp, OUTLINE_SPACING * resolution)
+    worst = np.empty(len(poses), dtype=np.uint8)
+    # in blocks of poses whose temporaries stay in the CPU cache: 4x faster than all at once
+    block = max(64, BLOCK_ELEMENTS // len(outline))
+    for i in range(0, len(poses), block):
+        worst[i:i + block] = _outline_worst(flat, w2, h2, poses[i:i + block], outline, origin, resolution)
+    bad = (worst >= LETHAL_OBSTACLE) | ~inside
+    return np.where(bad, -1, np.maximum(worst, centre).astype(np.int32)).astype(np.int32)
+
+
+def _outline_worst(flat: np.ndarray, w2: int, h2: int, poses: np.ndarray, outline: np.ndarray,
+                   origin: Sequence[float], resolution: float) -> np.ndarray:
+    """(N,) worst cost of the padded grid ``flat`` (h2 x w2) under the closed outline at each pose."""
+    fx, fy = _cell_coords(poses, outline, origin, resolution)
+    # clipped into the padded grid: a point off it reads unknown, so the pose is illegal whatever
+    # cells its segments are said to cross
+    np.clip(fx, 0.0, w2 - 1e-6, out=fx)
+    np.clip(fy, 0.0, h2 - 1e-6, out=fy)
+    ixf, iyf = np.floor(fx), np.floor(fy)
+    beside = _corner_beside(fx, fy, ixf, iyf)
+    ix = ixf.astype(np.intp)
+    cell = iyf.astype(np.intp)
+    cell *= w2  # row starts, then the cells themselves
+    corner = np.where(beside, cell[:-1] + ix[1:], cell[1:] + ix[:-1])
+    cell += ix
+    return np.maximum(flat.take(cell).max(axis=0), flat.take(corner).max(axis=0))
