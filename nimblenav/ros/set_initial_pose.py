@@ -23,10 +23,8 @@ from typing import List, Optional, Sequence
 import rospy
 from geometry_msgs.msg import PoseWithCovarianceStamped
 
-# rviz's 2D tools only ever make a rotation about z.
-from nimblenav.nav.geometry import quaternion_from_yaw as yaw_to_quaternion
 from nimblenav.nav.geometry import shortest_angular_distance
-from nimblenav.nav.geometry import yaw_from_quaternion as quaternion_to_yaw
+from nimblenav.ros.msg_conv import pose_to_pose2d, set_pose2d
 
 #: rviz's SetInitialPose defaults: "X std deviation"/"Y std deviation" 0.5 m, "Theta" π/12.
 RVIZ_XY_STD = 0.5
@@ -56,11 +54,7 @@ def initial_pose_msg(x: float, y: float, yaw: float, frame_id: str = "map",
     msg = PoseWithCovarianceStamped()
     msg.header.frame_id = frame_id
     msg.header.stamp = stamp if stamp is not None else rospy.Time(0)
-    msg.pose.pose.position.x = float(x)
-    msg.pose.pose.position.y = float(y)
-    q = yaw_to_quaternion(float(yaw))
-    o = msg.pose.pose.orientation
-    o.x, o.y, o.z, o.w = q
+    set_pose2d(msg.pose.pose, x, y, yaw)  # rviz's 2D tools only ever make a rotation about z
     msg.pose.covariance = rviz_covariance(xy_std, yaw_std)
     return msg
 
@@ -74,10 +68,8 @@ def initialpose_topic(namespace: str) -> str:
 def pose_matches(msg: PoseWithCovarianceStamped, x: float, y: float, yaw: float,
                  xy_tol: float, yaw_tol: float) -> bool:
     """True if ``msg``'s pose is within the tolerances of (x, y, yaw)."""
-    p = msg.pose.pose.position
-    o = msg.pose.pose.orientation
-    dyaw = shortest_angular_distance(yaw, quaternion_to_yaw(o.x, o.y, o.z, o.w))
-    return math.hypot(p.x - x, p.y - y) <= xy_tol and abs(dyaw) <= yaw_tol
+    px, py, pyaw = pose_to_pose2d(msg.pose.pose)
+    return math.hypot(px - x, py - y) <= xy_tol and abs(shortest_angular_distance(yaw, pyaw)) <= yaw_tol
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:

@@ -64,7 +64,7 @@ from std_srvs.srv import Empty, EmptyResponse
 from tf2_msgs.msg import TFMessage
 
 from nimblenav.fleet import BURGER, parse_robots
-from nimblenav.ros.msg_conv import msg_to_occupancy_map
+from nimblenav.ros.msg_conv import msg_to_occupancy_map, set_pose2d
 from nimblenav.sim.grid import GridMap
 from nimblenav.sim.lidar import LidarConfig
 from nimblenav.sim.world import World
@@ -86,11 +86,6 @@ def parse_odom_error(value: Any) -> Tuple[float, float]:
     if not (0 <= linear < 1 and 0 <= angular < 1):
         raise ValueError(f"~odom_error bounds must be in [0, 1), got {value!r}")
     return linear, angular
-
-
-def _set_pose(pose: Any, x: float, y: float, yaw: float) -> None:
-    pose.position.x, pose.position.y = x, y
-    pose.orientation.z, pose.orientation.w = math.sin(yaw / 2.0), math.cos(yaw / 2.0)
 
 
 class RobotIO:
@@ -288,7 +283,7 @@ class SimulatorNode:
     def _fill_odometry(msg: Odometry, stamp: rospy.Time, x: float, y: float, yaw: float,
                        vel: np.ndarray) -> None:
         msg.header.stamp = stamp
-        _set_pose(msg.pose.pose, x, y, yaw)
+        set_pose2d(msg.pose.pose, x, y, yaw)
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(vel[0]), float(vel[1])
 
     def _publish(self, world: World, stamp: rospy.Time) -> None:

@@ -5,6 +5,7 @@ import math
 
 import pytest
 
+from nimblenav.nav.geometry import quaternion_from_yaw, yaw_from_quaternion
 from nimblenav.ros import set_initial_pose as sip
 
 
@@ -26,9 +27,9 @@ def test_message_matches_rviz_tool() -> None:
 
 @pytest.mark.parametrize("yaw", [0.0, 0.3, -1.2, 3.0, -3.1])
 def test_yaw_round_trip(yaw: float) -> None:
-    q = sip.yaw_to_quaternion(yaw)
+    q = quaternion_from_yaw(yaw)
     assert math.isclose(sum(c * c for c in q), 1.0)
-    assert sip.quaternion_to_yaw(*q) == pytest.approx(yaw)
+    assert yaw_from_quaternion(*q) == pytest.approx(yaw)
 
 
 def test_bad_input_is_named() -> None:
