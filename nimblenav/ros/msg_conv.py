@@ -6,7 +6,7 @@ int8 (H, W) grids or :class:`OccupancyMap`, images BGR uint8 (:mod:`nimblenav.ma
 """
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 import rospy
@@ -170,3 +170,8 @@ def image_to_msg(image: np.ndarray, header: Any) -> Image:
     raw = image_to_raw(image)
     return Image(header=header, height=raw.height, width=raw.width, encoding=raw.encoding, is_bigendian=0,
                  step=raw.step, data=raw.data)
+
+
+def path_to_xy(msg: Path) -> List[Tuple[float, float]]:
+    """The (x, y) of each pose of a nav_msgs/Path, in its frame."""
+    return [(float(s.pose.position.x), float(s.pose.position.y)) for s in msg.poses]
