@@ -26,7 +26,7 @@ The maps (0.05 m cells, written in code into a temporary folder):
   goals alternate between the far end and the start.
 * ``arena``: the demo's generated arena (``nimblenav.demo``: the seed-0 overhead scene with a
   hard shadow through the controlled pipeline to a map), with the demo's own starts and goals
-  (``nimblenav.demo_plan.plan_demo``, seed 0).
+  (``nimblenav.demo.plan.plan_demo``, seed 0).
 
 Per (stack, map), measured by the worker:
 
@@ -176,14 +176,16 @@ def write_maps(names: Sequence[str], robots: int, per_robot: int, out: str) -> D
     for name in names:
         try:
             if name == "arena":
-                from nimblenav import demo  # the demo's own arena, map and plan
-                from nimblenav.demo_plan import plan_demo
+                # the demo's own arena, map and plan
+                from nimblenav.demo.options import DemoOptions
+                from nimblenav.demo.plan import plan_demo
+                from nimblenav.demo.prepare import make_map, overhead_image
 
-                opts = demo.DemoOptions(robots=robots, goals_per_robot=per_robot)
-                image, _ = demo.overhead_image(opts)
-                generated = demo.make_map(image, opts, os.path.join(out, "arena"))
+                opts = DemoOptions(robots=robots, goals_per_robot=per_robot)
+                image, _ = overhead_image(opts)
+                generated = make_map(image, opts, os.path.join(out, "arena"))
                 yaml_path = generated.yaml_path or ""
-                plans = plan_demo(read_map(yaml_path), robots, per_robot, seed=opts.plan_seed)
+                plans = plan_demo(generated.occupancy(), robots, per_robot, seed=opts.plan_seed)
                 starts = [(p.start.x, p.start.y, p.start.yaw) for p in plans]
                 goals = [[(g.x, g.y, g.yaw) for g in p.goals] for p in plans]
                 what = f"the demo's generated arena ({opts.arena_size_m:g} m, {opts.maze_cells}x{opts.maze_cells} maze)"

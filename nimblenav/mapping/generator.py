@@ -124,6 +124,17 @@ class GeneratedMap:
     debug_paths: List[str] = field(default_factory=list)
     timings_ms: Dict[str, float] = field(default_factory=dict)
 
+    def occupancy(self) -> map_files.OccupancyMap:
+        """The grid as the map it is, in memory: what map_server serves from the files written.
+
+        Its ``spec`` names the image written (Stage's floorplan needs the file), None if none was.
+        """
+        scaled = self.scaled
+        origin = (float(scaled.origin[0]), float(scaled.origin[1]), float(scaled.origin[2]))
+        spec = (map_files.MapSpec(image=os.path.abspath(self.image_path), resolution=scaled.resolution, origin=origin)
+                if self.image_path else None)
+        return map_files.OccupancyMap(np.asarray(scaled.grid, dtype=np.int8), float(scaled.resolution), origin, spec)
+
     def summary(self) -> str:
         """One human-readable line: size, resolution, origin, scale and where it went."""
         w, h = self.scaled.size_cells

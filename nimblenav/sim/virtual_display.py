@@ -41,8 +41,10 @@ class VirtualDisplay:
     (``LIBGL_ALWAYS_SOFTWARE=1``: Xvfb has no GPU).
     """
 
-    def __init__(self, size: str = "320x240x24", timeout_s: float = 10.0, xvfb: str = "Xvfb") -> None:
+    def __init__(self, size: str = "320x240x24", timeout_s: float = 10.0, xvfb: str = "Xvfb",
+                 fbdir: Optional[str] = None) -> None:
         self.size = size
+        self.fbdir = fbdir  # Xvfb keeps its screen in <fbdir>/Xvfb_screen0 (XWD): a screenshot without X tools
         self.timeout_s = timeout_s
         self.xvfb = xvfb
         self.proc: Optional[subprocess.Popen] = None
@@ -58,6 +60,8 @@ class VirtualDisplay:
         read_fd, write_fd = os.pipe()
         cmd: List[str] = [exe, "-displayfd", str(write_fd), "-screen", "0", self.size,
                           "-nolisten", "tcp", "-noreset"]
+        if self.fbdir:
+            cmd += ["-fbdir", self.fbdir]
         # stderr to a file, not a pipe: nobody reads it while Xvfb runs, and a full pipe blocks it
         self._stderr = tempfile.TemporaryFile()  # noqa: SIM115 (closed in stop())
         # preexec_fn is safe here: the callers start their children before any thread

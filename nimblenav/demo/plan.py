@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, Tuple
+from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -29,9 +29,13 @@ from nimblenav.fleet.placement import (
     spread_cells,
 )
 from nimblenav.fleet.robot import Pose2D, Robot
+from nimblenav.fleet.robots_file import robots_document as fleet_robots_document
 from nimblenav.mapping.map_files import OccupancyMap
 
-__all__ = ["NoRoomError", "RobotPlan", "clearance_m", "leg_headings", "plan_demo", "reachable_region"]
+__all__ = ["NoRoomError", "RobotPlan", "clearance_m", "goal_timeouts", "leg_headings", "mission_document",
+           "mission_timeout", "plan_demo", "reachable_region", "robots_document"]
+
+XY = Tuple[float, float]
 
 
 @dataclass(frozen=True)
@@ -48,7 +52,6 @@ class RobotPlan:
     @property
     def start(self) -> Pose2D:
         return self.robot.pose
-
 
 def leg_headings(region: np.ndarray, a: np.ndarray, b: np.ndarray, resolution: float,
                  lookahead_m: float = 0.4) -> Tuple[float, float]:
@@ -70,7 +73,6 @@ def leg_headings(region: np.ndarray, a: np.ndarray, b: np.ndarray, resolution: f
     (r0, c0), (r1, c1) = route[0], route[steps]
     (r2, c2), (r3, c3) = route[-1 - steps], route[-1]
     return math.atan2(r1 - r0, c1 - c0), math.atan2(r3 - r2, c3 - c2)  # rows are +y, cols +x
-
 
 def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, robot_radius: float = BURGER.radius,
               margin: float = DEFAULT_MARGIN, seed: int = 0, prefix: str = "turtle_") -> List[RobotPlan]:
@@ -114,3 +116,52 @@ def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, ro
             previous = goal
         plans.append(RobotPlan(Robot(robot.name, robot.pose._replace(yaw=start_yaw)), tuple(poses)))
     return plans
+
+def _r(value: float) -> float:
+    return round(float(value), 3)
+
+def _distance(a: XY, b: XY) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+def robots_document(plans: Sequence[RobotPlan]) -> Dict[str, Any]:
+    """The robots YAML ``multi_turtle.launch robots:=`` reads (:mod:`nimblenav.fleet.robots_file`)."""
+    return fleet_robots_document([p.robot for p in plans])
+
+def goal_timeouts(plans: Sequence[RobotPlan], fixed: float = 0.0) -> Dict[str, float]:
+    """The dispatcher's limit for each goal (by id): ``fixed`` if given, else from its distance.
+
+    Why from the distance: a goal 25 m away on a user's large map needs two minutes at a
+    Burger's 0.22 m/s, a goal in the arena twenty seconds. The limit is 30 s plus three times
+    the straight-line time from the farthest start or goal of the mission (paths wind,
+    recoveries take time, goals get reassigned), at least 60 s.
+    """
+    poses = [(p.start.x, p.start.y) for p in plans] + [(g.x, g.y) for p in plans for g in p.goals]
+    out: Dict[str, float] = {}
+    for plan in plans:
+        for i, goal in enumerate(plan.goals):
+            # From the farthest pose any robot may come from: the dispatcher may hand the goal
+            # to another robot when its own fails.
+            travel = max(_distance(q, (goal.x, goal.y)) for q in poses) / BURGER.max_linear
+            out[f"{plan.name}_g{i}"] = float(fixed) if fixed > 0 else round(max(60.0, 30.0 + 3.0 * travel), 1)
+    return out
+
+def mission_timeout(plans: Sequence[RobotPlan], timeouts: Mapping[str, float], fixed: float = 0.0) -> float:
+    """The whole mission's limit: ``fixed`` if given, else twice the busiest robot's goal limits
+    plus a minute (room for a failed goal to be retried and handed to another robot)."""
+    if fixed > 0:
+        return float(fixed)
+    busiest = max(sum(timeouts[f"{p.name}_g{i}"] for i in range(len(p.goals))) for p in plans)
+    return round(60.0 + 2.0 * busiest, 1)
+
+def mission_document(plans: Sequence[RobotPlan], timeouts: Mapping[str, float], name: str = "demo") -> Dict[str, Any]:
+    """The goal dispatcher's mission: each robot's own goals in order (nimblenav.mission's format),
+    each with its own ``timeout_s``.
+
+    ``reassign_waypoints`` lets another robot finish a goal its robot could not reach: the
+    dispatcher's cooperative behaviour, which the summary then shows.
+    """
+    return {"name": name, "frame_id": "map", "goal_timeout_s": float(max(timeouts.values())), "max_attempts": 2,
+            "reassign_waypoints": True, "agents": [p.name for p in plans],
+            "waypoints": {p.name: [{"id": f"{p.name}_g{i}", "x": _r(g.x), "y": _r(g.y), "yaw": _r(g.yaw),
+                                    "timeout_s": timeouts[f"{p.name}_g{i}"]}
+                                   for i, g in enumerate(p.goals)] for p in plans}}

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image
 
+from nimblenav.demo.figure import RobotTrace, path_length, render_mission
 from nimblenav.mapping.map_files import OccupancyMap
-from nimblenav.mission_figure import RobotTrace, path_length, render_mission
 from nimblenav.scenes import grids
 
 

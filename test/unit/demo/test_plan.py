@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nimblenav.demo_plan import NoRoomError, clearance_m, leg_headings, plan_demo, reachable_region
+from nimblenav.demo.plan import NoRoomError, clearance_m, leg_headings, plan_demo, reachable_region
 from nimblenav.mapping.map_files import OccupancyMap
 from nimblenav.scenes import grids
 

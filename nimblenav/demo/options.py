@@ -1,0 +1,142 @@
+"""The demo's command line: :class:`DemoOptions`, checked before anything starts, and its exit codes."""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+from nimblenav.mapping.scale import SCALE_SYNTAX, parse_scale
+
+EXIT_OK, EXIT_FAILED, EXIT_ERROR = 0, 1, 2
+
+#: Exit status after Ctrl-C or SIGTERM (the shell's 128 + SIGINT).
+EXIT_INTERRUPTED = 130
+
+#: Files the demo writes into its output folder (besides logs/ and launch/).
+OVERHEAD_PNG, MAP_STEM, ROBOTS_YAML, MISSION_YAML = "overhead.png", "map", "robots.yaml", "mission.yaml"
+LAUNCH_FILE, FLEET_LAUNCH, SUMMARY_JSON, MISSION_PNG = "demo.launch", "fleet.launch", "summary.json", "mission.png"
+RVIZ_PNG, GRAPH_DOT, DISPATCHER_SUMMARY = "rviz.png", "ros_graph.dot", "dispatcher_summary.json"
+
+#: The generated arena: 4 m across with a 5x5 maze, so corridors are 0.8 m wide. Why not the
+#: scene generator's 3 m: its 0.6 m corridors, once segmented, leave a Burger (0.21 m) with its
+#: costmap inflation too little room to turn, and move_base's local planner gives up in corners.
+ARENA_SIZE_M, MAZE_CELLS = 4.0, 5
+
+class DemoError(ValueError):
+    """Input the demo cannot run with; the message says what to change."""
+
+@dataclass(frozen=True)
+class DemoOptions:
+    """The parsed command line (see :func:`build_parser` for each option's meaning)."""
+
+    image: Optional[str] = None
+    scene_seed: int = 0
+    arena_size_m: float = ARENA_SIZE_M
+    maze_cells: int = MAZE_CELLS
+    method: str = "controlled"
+    checkpoint: Optional[str] = None
+    scale: str = "auto"
+    fast: bool = False
+    robots: int = 2
+    goals_per_robot: int = 2
+    plan_seed: int = 0
+    rviz: bool = False
+    nav: str = "auto"
+    sim: str = "lite"
+    sim_speed: float = 1.0
+    out: str = "out/demo"
+    timeout: float = 0.0  # 0: from the goals' distances (mission_timeout)
+    goal_timeout: float = 0.0  # 0: per goal, from its distance (goal_timeouts)
+    startup_timeout: float = 90.0
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``run_demo`` argument parser (exposed for tests and ``--help``)."""
+    p = argparse.ArgumentParser(
+        prog="run_demo",
+        description="NimbleNav end to end: overhead image -> map files -> map server -> namespaced "
+                    "TurtleBots localised with initial poses -> the goal dispatcher drives each to its "
+                    "goals. Writes summary.json and mission.png to --out; exit 0 only if every goal "
+                    "was reached (1: the mission failed, 2: bad input or the stack did not start).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    src = p.add_argument_group("image and map")
+    src.add_argument("--image", help="your own overhead picture (default: a generated arena scene "
+                                     "with a hard shadow and a TurtleBot-sized marker)")
+    src.add_argument("--scene-seed", "--seed", type=int, default=0, dest="scene_seed",
+                     help="seed of the generated arena scene (ignored with --image)")
+    src.add_argument("--arena-size", type=float, default=ARENA_SIZE_M, dest="arena_size_m", metavar="M",
+                     help="side of the generated arena, metres (ignored with --image)")
+    src.add_argument("--maze-cells", type=int, default=MAZE_CELLS,
+                     help="maze cells per side of the generated arena (corridor = arena size / cells)")
+    src.add_argument("--method", choices=("controlled", "unet"), default="controlled",
+                     help="segmentation: the paper's OpenCV pipeline, or the U-Net (needs --checkpoint)")
+    src.add_argument("--checkpoint", help="U-Net weights file (from train_unet) for --method unet")
+    src.add_argument("--scale", default="auto", help=f"map scale, as generate_map takes it: {SCALE_SYNTAX}")
+    src.add_argument("--fast", action="store_true", help="the controlled pipeline's fast path")
+    fleet = p.add_argument_group("robots and mission")
+    fleet.add_argument("--robots", type=int, default=2, help="number of TurtleBots (turtle_0 ...)")
+    fleet.add_argument("--goals-per-robot", type=int, default=2, help="goals each robot is sent")
+    fleet.add_argument("--plan-seed", type=int, default=0, help="seed of the start/goal placement")
+    fleet.add_argument("--nav", choices=("auto", "ros", "lite"), default="auto",
+                       help="navigation stack: Noetic's move_base etc. (ros), NimbleNav's stand-ins "
+                            "(lite), or ros where installed (auto)")
+    fleet.add_argument("--sim", choices=("lite", "stage"), default="lite",
+                       help="NimbleNav's simulator, or stage_ros where installed")
+    fleet.add_argument("--sim-speed", type=float, default=1.0,
+                       help="simulated time per wall second (lite simulator only)")
+    fleet.add_argument("--rviz", action="store_true",
+                       help="also start rviz (needs a display; under Xvfb set LIBGL_ALWAYS_SOFTWARE=1)")
+    run = p.add_argument_group("run")
+    run.add_argument("--out", default="out/demo", help="output folder (map, YAMLs, logs, summary, PNG)")
+    run.add_argument("--timeout", type=float, default=0.0,
+                     help="whole mission limit, seconds (0: from the goals' distances)")
+    run.add_argument("--goal-timeout", type=float, default=0.0,
+                     help="the dispatcher's limit per goal, seconds (0: per goal, from its distance)")
+    run.add_argument("--startup-timeout", type=float, default=90.0,
+                     help="limit for the stack to come up and localise, wall seconds")
+    return p
+
+def options_from_args(args: argparse.Namespace) -> DemoOptions:
+    """Validate parsed arguments into :class:`DemoOptions`; raise :class:`DemoError` naming the problem."""
+    if args.robots < 1:
+        raise DemoError(f"--robots must be at least 1, got {args.robots}")
+    if args.goals_per_robot < 1:
+        raise DemoError(f"--goals-per-robot must be at least 1, got {args.goals_per_robot}")
+    for name in ("timeout", "goal_timeout", "startup_timeout", "sim_speed"):
+        value = getattr(args, name)
+        auto = name in ("timeout", "goal_timeout") and value == 0  # 0 = work it out
+        if not (math.isfinite(value) and (value > 0 or auto)):
+            raise DemoError(f"--{name.replace('_', '-')} must be a positive number, got {value}")
+    if not (math.isfinite(args.arena_size_m) and 1.0 <= args.arena_size_m <= 15.0):
+        raise DemoError(f"--arena-size must be between 1 and 15 m, got {args.arena_size_m}")
+    if args.maze_cells < 1:
+        raise DemoError(f"--maze-cells must be at least 1, got {args.maze_cells}")
+    if args.image is not None and not os.path.isfile(args.image):
+        raise DemoError(f"--image {args.image}: no such file")
+    if args.method == "unet":
+        if not args.checkpoint:
+            raise DemoError("--method unet needs --checkpoint (the weights train_unet wrote)")
+        if not os.path.isfile(args.checkpoint):
+            raise DemoError(f"--checkpoint {args.checkpoint}: no such file")
+    try:
+        parse_scale(args.scale)
+    except ValueError as exc:
+        raise DemoError(f"--scale: {exc}") from None
+    return DemoOptions(image=args.image, scene_seed=args.scene_seed, arena_size_m=args.arena_size_m,
+                       maze_cells=args.maze_cells, method=args.method,
+                       checkpoint=args.checkpoint, scale=args.scale, fast=args.fast, robots=args.robots,
+                       goals_per_robot=args.goals_per_robot, plan_seed=args.plan_seed, rviz=args.rviz,
+                       nav=args.nav, sim=args.sim, sim_speed=args.sim_speed,
+                       out=os.path.abspath(args.out), timeout=args.timeout,
+                       goal_timeout=args.goal_timeout, startup_timeout=args.startup_timeout)
+
+def parse_options(argv: Sequence[str]) -> DemoOptions:
+    """Parse and validate the command line; argparse's exit 2 on a malformed one."""
+    parser = build_parser()
+    args = parser.parse_args(list(argv))
+    try:
+        return options_from_args(args)
+    except DemoError as exc:
+        parser.error(str(exc))
+        raise  # not reached: parser.error exits
