@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from typing import Sequence, Tuple
+from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -39,8 +39,8 @@ from nimblenav.nav.cost_values import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTAC
 # cells between consecutive outline points: below one, so they are at most one cell apart in x and y
 OUTLINE_SPACING = 0.99
 CIRCLE_SIDES = 16  # costmap_2d::makeFootprintFromRadius
-# float64 elements per temporary in footprint_cost's pose blocks (256 KiB: within L2 alongside the rest)
-BLOCK_ELEMENTS = 1 << 15
+# elements per scratch array in footprint_cost's pose blocks (64 KiB of float64: all of them fit in L2)
+BLOCK_ELEMENTS = 1 << 13
 
 
 # ---------------------------------------------------------------------- polygons
@@ -94,41 +94,49 @@ def outline_points(footprint: np.ndarray, spacing: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- outline cells
-def _cell_coords(poses: np.ndarray, outline: np.ndarray, origin: Sequence[float],
-                 resolution: float) -> Tuple[np.ndarray, np.ndarray]:
+def _cell_coords(poses: np.ndarray, outline: np.ndarray, origin: Sequence[float], resolution: float,
+                 fx: Optional[np.ndarray] = None, fy: Optional[np.ndarray] = None,
+                 tmp: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
     """(M + 1, N) cell coordinates of the body-frame ``outline`` at each pose, shifted by +1.
 
     The shift is the frame of a grid padded by one cell (``padded_grid``); ``outline_cells``
     undoes it on the integer cells, so it and ``footprint_cost`` read bit-identical coordinates.
-    In place where possible: these are the kernel's largest arrays.
+    ``fx``, ``fy``, ``tmp``: (M + 1, N) scratch arrays to write into (else new ones).
     """
+    if fx is None or fy is None or tmp is None:
+        fx, fy, tmp = (np.empty((len(outline), len(poses))) for _ in range(3))
     inv = 1.0 / resolution
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     ux, uy = outline[:, 0:1] * inv, outline[:, 1:2] * inv
-    fx = c * ux
-    fx -= s * uy
+    np.multiply(c, ux, out=fx)
+    fx -= np.multiply(s, uy, out=tmp)
     fx += (poses[:, 0] - origin[0]) * inv + 1.0
-    fy = s * ux
-    fy += c * uy
+    np.multiply(s, ux, out=fy)
+    fy += np.multiply(c, uy, out=tmp)
     fy += (poses[:, 1] - origin[1]) * inv + 1.0
     return fx, fy
 
 
-def _corner_beside(fx: np.ndarray, fy: np.ndarray, ixf: np.ndarray, iyf: np.ndarray) -> np.ndarray:
+def _corner_beside(fx: np.ndarray, fy: np.ndarray, ixf: np.ndarray, iyf: np.ndarray,
+                   t: Optional[np.ndarray] = None, y: Optional[np.ndarray] = None,
+                   out: Optional[np.ndarray] = None) -> np.ndarray:
     """(M, N): is the corner cell between points i and i + 1 the one beside point i (column i + 1, row i)?
 
     Where the segment meets the column boundary ``x = max(ix_i, ix_i+1)`` still in row ``iy_i``
     it passes through (ix_i+1, iy_i), else through (ix_i, iy_i+1). For a straight step both are
     end cells, so the rule needs no special case (a vertical step divides by zero: NaN, False).
+    ``t``, ``y`` (float) and ``out`` (bool): (M, N) scratch arrays to write into (else new ones).
     """
+    if t is None or y is None:
+        t, y = np.empty(ixf[1:].shape), np.empty(ixf[1:].shape)
     with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.maximum(ixf[:-1], ixf[1:])
+        np.maximum(ixf[:-1], ixf[1:], out=t)
         t -= fx[:-1]
-        t /= fx[1:] - fx[:-1]
-        y = fy[1:] - fy[:-1]
+        t /= np.subtract(fx[1:], fx[:-1], out=y)
+        np.subtract(fy[1:], fy[:-1], out=y)
         y *= t
         y += fy[:-1]
-        return np.floor(y, out=y) == iyf[:-1]
+        return np.equal(np.floor(y, out=y), iyf[:-1], out=out)
 
 
 def outline_cells(footprint: np.ndarray, poses: np.ndarray, origin: Sequence[float],
@@ -211,8 +219,8 @@ def _padded_index(fx: np.ndarray, fy: np.ndarray, w2: int, h2: int) -> np.ndarra
     Coordinates off the map land in the border; clipping the padded index is exact, since every
     cell left or right of (above or below) the map reads the same border value.
     """
-    mx = np.clip(np.floor(fx) + 1, 0, w2 - 1).astype(np.intp)
-    my = np.clip(np.floor(fy) + 1, 0, h2 - 1).astype(np.intp)
+    mx = np.minimum(np.maximum(np.floor(fx) + 1, 0), w2 - 1).astype(np.intp)
+    my = np.minimum(np.maximum(np.floor(fy) + 1, 0), h2 - 1).astype(np.intp)
     return my * w2 + mx
 
 
@@ -239,27 +247,48 @@ def footprint_cost(grid: np.ndarray, origin: Sequence[float], resolution: float,
     inside = (cx >= 0) & (cx < w2 - 2) & (cy >= 0) & (cy < h2 - 2)
     outline = outline_points(fp, OUTLINE_SPACING * resolution)
     worst = np.empty(len(poses), dtype=np.uint8)
-    # in blocks of poses whose temporaries stay in the CPU cache: 4x faster than all at once
-    block = max(64, BLOCK_ELEMENTS // len(outline))
+    # in blocks of poses, through scratch arrays allocated once: the working set stays in the CPU
+    # cache and no block pays the allocator (fresh pages) for its temporaries; 3-4x faster
+    block = max(64, min(len(poses), BLOCK_ELEMENTS // len(outline)))
+    work = _Scratch(len(outline), block)
     for i in range(0, len(poses), block):
-        worst[i:i + block] = _outline_worst(flat, w2, h2, poses[i:i + block], outline, origin, resolution)
+        _outline_worst(flat, w2, h2, poses[i:i + block], outline, origin, resolution, work, worst[i:i + block])
     bad = (worst >= LETHAL_OBSTACLE) | ~inside
     return np.where(bad, -1, np.maximum(worst, centre).astype(np.int32)).astype(np.int32)
 
 
+class _Scratch:
+    """``footprint_cost``'s scratch arrays for blocks of up to ``block`` poses and ``rows`` outline points."""
+
+    def __init__(self, rows: int, block: int) -> None:
+        self.fx, self.fy, self.tmp, self.ixf, self.iyf = (np.empty((rows, block)) for _ in range(5))
+        self.t = np.empty((rows - 1, block))
+        self.beside = np.empty((rows - 1, block), dtype=bool)
+        self.ix, self.cell = (np.empty((rows, block), dtype=np.intp) for _ in range(2))
+        self.corner, self.other = (np.empty((rows - 1, block), dtype=np.intp) for _ in range(2))
+        self.cost = np.empty((rows, block), dtype=np.uint8)
+
+
 def _outline_worst(flat: np.ndarray, w2: int, h2: int, poses: np.ndarray, outline: np.ndarray,
-                   origin: Sequence[float], resolution: float) -> np.ndarray:
-    """(N,) worst cost of the padded grid ``flat`` (h2 x w2) under the closed outline at each pose."""
-    fx, fy = _cell_coords(poses, outline, origin, resolution)
+                   origin: Sequence[float], resolution: float, work: _Scratch, out: np.ndarray) -> None:
+    """``out`` (N,) = the worst cost of the padded grid ``flat`` (h2 x w2) under the closed outline at each pose."""
+    n = len(poses)
+    fx, fy = _cell_coords(poses, outline, origin, resolution, work.fx[:, :n], work.fy[:, :n], work.tmp[:, :n])
     # clipped into the padded grid: a point off it reads unknown, so the pose is illegal whatever
-    # cells its segments are said to cross
-    np.clip(fx, 0.0, w2 - 1e-6, out=fx)
-    np.clip(fy, 0.0, h2 - 1e-6, out=fy)
-    ixf, iyf = np.floor(fx), np.floor(fy)
-    beside = _corner_beside(fx, fy, ixf, iyf)
-    ix = ixf.astype(np.intp)
-    cell = iyf.astype(np.intp)
+    # cells its segments are said to cross (maximum/minimum: np.clip's Python wrapper costs more here)
+    np.minimum(np.maximum(fx, 0.0, out=fx), w2 - 1e-6, out=fx)
+    np.minimum(np.maximum(fy, 0.0, out=fy), h2 - 1e-6, out=fy)
+    ixf, iyf = np.floor(fx, out=work.ixf[:, :n]), np.floor(fy, out=work.iyf[:, :n])
+    beside = _corner_beside(fx, fy, ixf, iyf, work.t[:, :n], work.tmp[1:, :n], work.beside[:, :n])
+    ix, cell = work.ix[:, :n], work.cell[:, :n]
+    np.copyto(ix, ixf, casting="unsafe")
+    np.copyto(cell, iyf, casting="unsafe")
     cell *= w2  # row starts, then the cells themselves
-    corner = np.where(beside, cell[:-1] + ix[1:], cell[1:] + ix[:-1])
+    corner, other = work.corner[:, :n], work.other[:, :n]
+    np.add(cell[1:], ix[:-1], out=corner)
+    np.copyto(corner, np.add(cell[:-1], ix[1:], out=other), where=beside)
     cell += ix
-    return np.maximum(flat.take(cell).max(axis=0), flat.take(corner).max(axis=0))
+    cost = work.cost[:, :n]
+    flat.take(cell, out=cost, mode="clip")  # (indices in range: clip mode only skips a buffered copy)
+    np.max(cost, axis=0, out=out)
+    np.maximum(out, flat.take(corner, out=cost[1:], mode="clip").max(axis=0), out=out)
