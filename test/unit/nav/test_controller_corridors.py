@@ -153,7 +153,8 @@ def test_burger_rounds_the_wall_tip_of_the_seed_1_demo_maze(tmp_path) -> None:
     Before the fix the controller crept at min_vel_x into the pocket beside the tip, backed out
     (escape), crept in again and move_base aborted "Robot is oscillating".
     """
-    from nimblenav.demo import make_map, overhead_image, parse_options, plan_robots
+    from nimblenav.demo.options import parse_options
+    from nimblenav.demo.prepare import make_map, overhead_image, plan_robots
     from nimblenav.mapping.map_files import read_map
 
     opts = parse_options(["--scene-seed", "1"])
@@ -179,7 +180,8 @@ def test_burger_leaves_its_start_in_the_seed_2_and_3_demo_mazes(seed: int, tmp_p
     (every rollout illegal, including the first pose after a millimetre's graze) and move_base
     aborted "Failed to find a valid control" or reported oscillation.
     """
-    from nimblenav.demo import make_map, overhead_image, parse_options, plan_robots
+    from nimblenav.demo.options import parse_options
+    from nimblenav.demo.prepare import make_map, overhead_image, plan_robots
     from nimblenav.mapping.map_files import read_map
 
     opts = parse_options(["--scene-seed", str(seed)])
