@@ -45,10 +45,10 @@ follows the wall clock. The physics, lidar and collisions live in :mod:`nimblena
 """
 from __future__ import annotations
 
-import math
 import threading
 import time
 import warnings
+from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
@@ -63,11 +63,12 @@ from std_msgs.msg import UInt32
 from std_srvs.srv import Empty, EmptyResponse
 from tf2_msgs.msg import TFMessage
 
-from nimblenav.fleet import BURGER, parse_robots
-from nimblenav.ros.msg_conv import msg_to_occupancy_map, set_pose2d
+from nimblenav.fleet import BURGER, Robot, parse_robots
+from nimblenav.ros.msg_conv import msg_to_occupancy_map, set_pose2d, yaw_to_quaternion
 from nimblenav.sim.grid import GridMap
 from nimblenav.sim.lidar import LidarConfig
 from nimblenav.sim.world import World
+from nimblenav.validators import as_bool, as_float, as_int
 
 #: The Burger's fixed frames (turtlebot3_description urdf): footprint -> link -> scan.
 BASE_LINK_Z = BURGER.base_link_z
@@ -86,6 +87,82 @@ def parse_odom_error(value: Any) -> Tuple[float, float]:
     if not (0 <= linear < 1 and 0 <= angular < 1):
         raise ValueError(f"~odom_error bounds must be in [0, 1), got {value!r}")
     return linear, angular
+
+
+#: ``~robots`` when the parameter is not set: one robot at the map's origin.
+DEFAULT_ROBOTS = ({"name": "turtle_0", "x": 0.0, "y": 0.0, "yaw": 0.0},)
+
+
+@dataclass(frozen=True)
+class SimulatorConfig:
+    """The node's parameters, read once (see the module docstring; defaults as stage_ros's)."""
+
+    robots: Tuple[Robot, ...] = tuple(parse_robots(list(DEFAULT_ROBOTS), "~robots"))
+    step_rate: float = 30.0
+    odom_rate: float = 30.0
+    #: None: at the rate odometry is actually published.
+    ground_truth_rate: Optional[float] = None
+    joint_states_rate: float = 30.0
+    scan_rate: float = 5.0
+    use_sim_time: bool = False
+    #: Used only under sim time (the wall clock paces the world otherwise).
+    real_time_factor: float = 1.0
+    base_watchdog_timeout: float = 0.2
+    world_frame: str = "map"
+    occupied_threshold: int = 65
+    unknown_is_occupied: bool = True
+    odom_error: Tuple[float, float] = (0.0, 0.0)
+    seed: Optional[int] = None
+    odom_frame: str = "{name}/odom"
+    base_frame: str = "{name}/base_footprint"
+    base_link_frame: str = "{name}/base_link"
+    scan_frame: str = "{name}/base_scan"
+    wheel_left_joint_name: str = "{name}/wheel_left_joint"
+    wheel_right_joint_name: str = "{name}/wheel_right_joint"
+    scan_topic: str = "scan"
+    publish_static_frames: bool = False
+    map_topic: str = "map"
+    map_service: str = "static_map"
+
+    @property
+    def frame_templates(self) -> Dict[str, str]:
+        """Frame-name templates by role (``odom``, ``base``, ``base_link``, ``scan``)."""
+        return {"odom": self.odom_frame, "base": self.base_frame, "base_link": self.base_link_frame,
+                "scan": self.scan_frame}
+
+
+_RATES = ("step_rate", "odom_rate", "joint_states_rate", "scan_rate")
+_STRINGS = ("world_frame", "odom_frame", "base_frame", "base_link_frame", "scan_frame", "wheel_left_joint_name",
+            "wheel_right_joint_name", "scan_topic", "map_topic", "map_service")
+
+
+def load_config() -> SimulatorConfig:
+    """Read every private parameter (and ``/use_sim_time``) once; ValueError naming a bad one."""
+    d = SimulatorConfig()
+
+    def get(key: str) -> Any:
+        return rospy.get_param(f"~{key}", getattr(d, key))
+
+    def rate(key: str, value: Any) -> float:
+        return as_float(value, f"~{key}", minimum=0, exclusive_minimum=True)
+
+    gt_rate = get("ground_truth_rate")
+    seed = get("seed")
+    use_sim_time = as_bool(rospy.get_param("/use_sim_time", d.use_sim_time), "/use_sim_time")
+    return SimulatorConfig(
+        robots=tuple(parse_robots(rospy.get_param("~robots", list(DEFAULT_ROBOTS)), "~robots")),
+        **{key: rate(key, get(key)) for key in _RATES},
+        ground_truth_rate=None if gt_rate is None else rate("ground_truth_rate", gt_rate),
+        use_sim_time=use_sim_time,
+        real_time_factor=(as_float(get("real_time_factor"), "~real_time_factor", finite=False)
+                          if use_sim_time else d.real_time_factor),
+        base_watchdog_timeout=as_float(get("base_watchdog_timeout"), "~base_watchdog_timeout", finite=False),
+        occupied_threshold=as_int(get("occupied_threshold"), "~occupied_threshold"),
+        unknown_is_occupied=as_bool(get("unknown_is_occupied"), "~unknown_is_occupied"),
+        odom_error=parse_odom_error(get("odom_error")),
+        seed=None if seed is None else as_int(seed, "~seed"),
+        publish_static_frames=as_bool(get("publish_static_frames"), "~publish_static_frames"),
+        **{key: str(get(key)) for key in _STRINGS})
 
 
 class RobotIO:
@@ -125,34 +202,24 @@ class RobotIO:
 class SimulatorNode:
     """Owns the world, steps it in :meth:`run`, and turns its state into messages."""
 
-    def __init__(self) -> None:
-        self.robots = parse_robots(rospy.get_param("~robots", [{"name": "turtle_0", "x": 0.0, "y": 0.0,
-                                                                 "yaw": 0.0}]), "~robots")
-        self.step_rate = float(rospy.get_param("~step_rate", 30.0))
-        if not self.step_rate > 0:
-            raise ValueError(f"~step_rate must be positive, got {self.step_rate}")
+    def __init__(self, config: SimulatorConfig) -> None:
+        self.config = config
+        self.robots: List[Robot] = list(config.robots)
+        self.step_rate = config.step_rate
         self.dt = 1.0 / self.step_rate
-        self.odom_every = self._every("~odom_rate", 30.0)
-        self.gt_every = self._every("~ground_truth_rate", self.step_rate / self.odom_every)
-        self.js_every = self._every("~joint_states_rate", 30.0)
-        self.scan_every = self._every("~scan_rate", 5.0)
+        self.odom_every = self._every("~odom_rate", config.odom_rate)
+        gt_rate = config.ground_truth_rate
+        self.gt_every = self._every("~ground_truth_rate", self.step_rate / self.odom_every if gt_rate is None
+                                    else gt_rate)
+        self.js_every = self._every("~joint_states_rate", config.joint_states_rate)
+        self.scan_every = self._every("~scan_rate", config.scan_rate)
         self.lidar = LidarConfig(rate=self.step_rate / self.scan_every)
-        self.use_sim_time = bool(rospy.get_param("/use_sim_time", False))
-        self.rtf = float(rospy.get_param("~real_time_factor", 1.0)) if self.use_sim_time else 1.0
-        self.watchdog = float(rospy.get_param("~base_watchdog_timeout", 0.2))
-        self.world_frame = str(rospy.get_param("~world_frame", "map"))
-        self.occupied_threshold = int(rospy.get_param("~occupied_threshold", 65))
-        self.unknown_is_occupied = bool(rospy.get_param("~unknown_is_occupied", True))
-        self.odom_error = parse_odom_error(rospy.get_param("~odom_error", [0.0, 0.0]))
-        seed = rospy.get_param("~seed", None)
-        self.seed = None if seed is None else int(seed)
-        templates = {"odom": str(rospy.get_param("~odom_frame", "{name}/odom")),
-                     "base": str(rospy.get_param("~base_frame", "{name}/base_footprint")),
-                     "base_link": str(rospy.get_param("~base_link_frame", "{name}/base_link")),
-                     "scan": str(rospy.get_param("~scan_frame", "{name}/base_scan"))}
-        joints = [str(rospy.get_param("~wheel_left_joint_name", "{name}/wheel_left_joint")),
-                  str(rospy.get_param("~wheel_right_joint_name", "{name}/wheel_right_joint"))]
-        scan_topic = str(rospy.get_param("~scan_topic", "scan"))
+        self.use_sim_time = config.use_sim_time
+        self.rtf = config.real_time_factor
+        self.world_frame = config.world_frame
+        templates = config.frame_templates
+        joints = [config.wheel_left_joint_name, config.wheel_right_joint_name]
+        scan_topic = config.scan_topic
         self.frames = [{k: v.format(name=r.name).lstrip("/") for k, v in templates.items()} for r in self.robots]
         self.io = [RobotIO(r.name, f, self.world_frame, self.lidar, [j.format(name=r.name) for j in joints],
                            scan_topic) for r, f in zip(self.robots, self.frames)]
@@ -170,22 +237,19 @@ class SimulatorNode:
         self._pending_map: Optional[GridMap] = None
         self._have_map = False  # set once any map arrived: the service is only a fallback
         self._reset = False
-        if rospy.get_param("~publish_static_frames", False):
+        if config.publish_static_frames:
             self._publish_static_frames()
         self._clock = Clock()
         for i, robot in enumerate(self.robots):
             rospy.Subscriber(f"{robot.name}/cmd_vel", Twist, self._cmd_vel, callback_args=i, queue_size=1)
             self.io[i].collisions_pub.publish(UInt32(0))
-        rospy.Subscriber(str(rospy.get_param("~map_topic", "map")), OccupancyGrid, self._map_msg, queue_size=1)
-        self._map_service = str(rospy.get_param("~map_service", "static_map"))
+        rospy.Subscriber(config.map_topic, OccupancyGrid, self._map_msg, queue_size=1)
+        self._map_service = config.map_service
         threading.Thread(target=self._map_from_service, daemon=True).start()
         rospy.Service("reset_positions", Empty, self._reset_positions)
 
-    def _every(self, param: str, default: float) -> int:
-        """Publication period in steps for a rate parameter (the nearest whole number >= 1)."""
-        rate = float(rospy.get_param(param, default))
-        if not rate > 0:
-            raise ValueError(f"{param} must be positive, got {rate}")
+    def _every(self, param: str, rate: float) -> int:
+        """Publication period in steps for a rate (the nearest whole number >= 1)."""
         every = max(1, int(round(self.step_rate / rate)))
         if abs(self.step_rate / every - rate) > 1e-6:
             rospy.logwarn("%s = %g Hz is not a divisor of ~step_rate %g Hz: publishing at %g Hz",
@@ -198,8 +262,8 @@ class SimulatorNode:
         occ = msg_to_occupancy_map(msg)
         if abs(occ.origin[2]) > 1e-9:
             rospy.logwarn("map origin yaw %.3f ignored, as costmap_2d ignores it", occ.origin[2])
-        return GridMap.from_occupancy_map(occ, occupied_threshold=self.occupied_threshold,
-                                          unknown_is_occupied=self.unknown_is_occupied)
+        return GridMap.from_occupancy_map(occ, occupied_threshold=self.config.occupied_threshold,
+                                          unknown_is_occupied=self.config.unknown_is_occupied)
 
     def _map_msg(self, msg: OccupancyGrid) -> None:
         try:
@@ -265,8 +329,9 @@ class SimulatorNode:
         if grid is None:
             return
         if self.world is None:
-            self.world = World(grid, self.robots, self.dt, watchdog_timeout=self.watchdog, lidar=self.lidar,
-                               start_time=self.time, odom_error=self.odom_error, seed=self.seed)
+            self.world = World(grid, self.robots, self.dt, watchdog_timeout=self.config.base_watchdog_timeout,
+                               lidar=self.lidar, start_time=self.time, odom_error=self.config.odom_error,
+                               seed=self.config.seed)
             rospy.loginfo("simulator: world %.1f x %.1f m with %d robots", *grid.size_m, len(self.robots))
             clear = grid.clearance(self.world.poses[:, :2], float(self.world.radii.max()))
             for i in np.flatnonzero(clear < self.world.radii):
@@ -298,7 +363,7 @@ class SimulatorNode:
                 io.odom_pub.publish(io.odom)
                 io.tf.header.stamp = stamp
                 io.tf.transform.translation.x, io.tf.transform.translation.y = ox, oy
-                io.tf.transform.rotation.z, io.tf.transform.rotation.w = math.sin(oyaw / 2), math.cos(oyaw / 2)
+                io.tf.transform.rotation = yaw_to_quaternion(oyaw)
                 tfs.append(io.tf)
             self.tf_pub.publish(TFMessage(transforms=tfs))  # one message for all robots
         if step % self.gt_every == 0:
@@ -373,7 +438,7 @@ def main() -> None:
     """Entry point of ``scripts/simulator``."""
     rospy.init_node("simulator")
     try:
-        node = SimulatorNode()
+        node = SimulatorNode(load_config())
     except ValueError as exc:
         rospy.logfatal("simulator: %s", exc)
         raise SystemExit(1) from exc
