@@ -18,6 +18,7 @@ import argparse
 import math
 import sys
 import time
+from dataclasses import dataclass
 from typing import List, Optional, Sequence
 
 import rospy
@@ -25,6 +26,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 
 from nimblenav.nav.geometry import shortest_angular_distance
 from nimblenav.ros.msg_conv import pose_to_pose2d, set_pose2d
+from nimblenav.validators import as_float
 
 #: rviz's SetInitialPose defaults: "X std deviation"/"Y std deviation" 0.5 m, "Theta" π/12.
 RVIZ_XY_STD = 0.5
@@ -72,25 +74,57 @@ def pose_matches(msg: PoseWithCovarianceStamped, x: float, y: float, yaw: float,
     return math.hypot(px - x, py - y) <= xy_tol and abs(shortest_angular_distance(yaw, pyaw)) <= yaw_tol
 
 
+@dataclass(frozen=True)
+class SetInitialPoseConfig:
+    """The command line, read once and checked (defaults: rviz's tool's)."""
+
+    namespace: str
+    x: float
+    y: float
+    yaw: float = 0.0
+    frame: str = "map"
+    xy_std: float = RVIZ_XY_STD
+    yaw_std: float = RVIZ_YAW_STD
+    timeout: float = 10.0
+    confirm: bool = False
+    xy_tol: float = 0.05
+    yaw_tol: float = 0.05
+
+    @property
+    def topic(self) -> str:
+        """``<ns>/initialpose``, absolute."""
+        return initialpose_topic(self.namespace)
+
+
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     """Command-line interface (ROS remapping arguments already stripped)."""
+    d = SetInitialPoseConfig("", 0.0, 0.0)
     parser = argparse.ArgumentParser(
         prog="set_initial_pose",
         description="Publish a 2D pose estimate on <ns>/initialpose exactly as rviz's tool does.")
     parser.add_argument("namespace", help="robot namespace, e.g. turtle_0 ('' or / for the root)")
     parser.add_argument("x", type=float, help="metres, in --frame")
     parser.add_argument("y", type=float, help="metres, in --frame")
-    parser.add_argument("yaw", type=float, nargs="?", default=0.0, help="radians (default 0)")
-    parser.add_argument("--frame", default="map", help="rviz's Fixed Frame (default: map)")
-    parser.add_argument("--xy-std", type=float, default=RVIZ_XY_STD, help="default 0.5 m, as rviz")
-    parser.add_argument("--yaw-std", type=float, default=RVIZ_YAW_STD, help="default pi/12, as rviz")
-    parser.add_argument("--timeout", type=float, default=10.0,
-                        help="seconds to wait for a subscriber (and for --confirm); default 10")
+    parser.add_argument("yaw", type=float, nargs="?", default=d.yaw, help=f"radians (default {d.yaw:g})")
+    parser.add_argument("--frame", default=d.frame, help=f"rviz's Fixed Frame (default: {d.frame})")
+    parser.add_argument("--xy-std", type=float, default=d.xy_std, help=f"default {d.xy_std:g} m, as rviz")
+    parser.add_argument("--yaw-std", type=float, default=d.yaw_std, help="default pi/12, as rviz")
+    parser.add_argument("--timeout", type=float, default=d.timeout,
+                        help=f"seconds to wait for a subscriber (and for --confirm); default {d.timeout:g}")
     parser.add_argument("--confirm", action="store_true",
                         help="wait until <ns>/amcl_pose reports the pose; exit 1 if it does not")
-    parser.add_argument("--xy-tol", type=float, default=0.05, help="--confirm tolerance, m")
-    parser.add_argument("--yaw-tol", type=float, default=0.05, help="--confirm tolerance, rad")
+    parser.add_argument("--xy-tol", type=float, default=d.xy_tol, help="--confirm tolerance, m")
+    parser.add_argument("--yaw-tol", type=float, default=d.yaw_tol, help="--confirm tolerance, rad")
     return parser.parse_args(list(argv))
+
+
+def load_config(argv: Sequence[str]) -> SetInitialPoseConfig:
+    """The command line (ROS remapping arguments stripped) as a checked config; ValueError naming a bad value."""
+    args = parse_args(argv)
+    numbers = {key: as_float(getattr(args, key), label) for key, label in (("x", "x"), ("y", "y"), ("yaw", "yaw"))}
+    numbers.update({key: as_float(getattr(args, key), "--" + key.replace("_", "-"), minimum=0)
+                    for key in ("xy_std", "yaw_std", "timeout", "xy_tol", "yaw_tol")})
+    return SetInitialPoseConfig(namespace=args.namespace, frame=args.frame, confirm=bool(args.confirm), **numbers)
 
 
 def _wait(condition, timeout: float) -> bool:
@@ -106,16 +140,20 @@ def _wait(condition, timeout: float) -> bool:
 def main(argv: Optional[Sequence[str]] = None) -> None:
     """Entry point of ``scripts/set_initial_pose``; exits 0 on success, 1 on a timeout or bad input."""
     raw = list(sys.argv if argv is None else argv)
-    args = parse_args(rospy.myargv(raw)[1:])
-    topic = initialpose_topic(args.namespace)
+    try:
+        config = load_config(rospy.myargv(raw)[1:])
+    except ValueError as exc:
+        print(f"set_initial_pose: {exc}", file=sys.stderr)
+        sys.exit(1)
+    topic = config.topic
     rospy.init_node("set_initial_pose", anonymous=True, disable_signals=True)
 
     confirmed: List[PoseWithCovarianceStamped] = []
-    if args.confirm:
+    if config.confirm:
         amcl_topic = topic.rsplit("/", 1)[0] + "/amcl_pose"
 
         def on_estimate(msg: PoseWithCovarianceStamped) -> None:
-            if pose_matches(msg, args.x, args.y, args.yaw, args.xy_tol, args.yaw_tol):
+            if pose_matches(msg, config.x, config.y, config.yaw, config.xy_tol, config.yaw_tol):
                 confirmed.append(msg)
 
         rospy.Subscriber(amcl_topic, PoseWithCovarianceStamped, on_estimate, queue_size=10)
@@ -123,26 +161,26 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     pub = rospy.Publisher(topic, PoseWithCovarianceStamped, queue_size=1, latch=False)
     # rviz publishes into a live graph; a one-shot command must first find its subscriber, or the
     # message is dropped before the connection is made.
-    if not _wait(lambda: pub.get_num_connections() > 0, args.timeout):
+    if not _wait(lambda: pub.get_num_connections() > 0, config.timeout):
         rospy.logerr("set_initial_pose: nothing subscribes to %s after %.1f s (is fake_localization "
-                     "running in that namespace?)", topic, args.timeout)
+                     "running in that namespace?)", topic, config.timeout)
         sys.exit(1)
     # Under /use_sim_time, "now" is 0 until /clock ticks; rviz stamps with a running clock.
-    _wait(lambda: not rospy.get_rostime().is_zero(), args.timeout)
+    _wait(lambda: not rospy.get_rostime().is_zero(), config.timeout)
     try:
-        msg = initial_pose_msg(args.x, args.y, args.yaw, args.frame, rospy.Time.now(),
-                               args.xy_std, args.yaw_std)
+        msg = initial_pose_msg(config.x, config.y, config.yaw, config.frame, rospy.Time.now(),
+                               config.xy_std, config.yaw_std)
     except ValueError as exc:
         rospy.logerr("%s", exc)
         sys.exit(1)
     confirmed.clear()  # only estimates that follow this pose count
     pub.publish(msg)
-    rospy.loginfo("set_initial_pose: %s <- (%.3f, %.3f, %.3f) in %s", topic, args.x, args.y,
-                  args.yaw, args.frame)
-    if args.confirm:
-        if not _wait(lambda: bool(confirmed), args.timeout):
+    rospy.loginfo("set_initial_pose: %s <- (%.3f, %.3f, %.3f) in %s", topic, config.x, config.y,
+                  config.yaw, config.frame)
+    if config.confirm:
+        if not _wait(lambda: bool(confirmed), config.timeout):
             rospy.logerr("set_initial_pose: %s/amcl_pose did not reach the pose within %.1f s",
-                         topic.rsplit("/", 1)[0], args.timeout)
+                         topic.rsplit("/", 1)[0], config.timeout)
             sys.exit(1)
         rospy.loginfo("set_initial_pose: estimate confirmed on amcl_pose")
     else:

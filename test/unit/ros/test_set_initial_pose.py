@@ -1,7 +1,9 @@
 """set_initial_pose builds the message rviz 1.14's "2D Pose Estimate" tool publishes (no master)."""
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 
 import pytest
 
@@ -53,3 +55,24 @@ def test_cli_parsing() -> None:
     args = sip.parse_args(["turtle_0", "1", "2", "0.5", "--confirm"])
     assert (args.namespace, args.x, args.y, args.yaw, args.confirm) == ("turtle_0", 1.0, 2.0, 0.5, True)
     assert sip.parse_args(["turtle_0", "1", "2"]).yaw == 0.0
+
+
+def test_load_config_reads_the_command_line_once() -> None:
+    config = sip.load_config(["turtle_0", "1", "2", "0.5", "--confirm", "--timeout", "3"])
+    assert config == sip.SetInitialPoseConfig("turtle_0", 1.0, 2.0, 0.5, confirm=True, timeout=3.0)
+    assert config.topic == "/turtle_0/initialpose"
+    defaults = sip.load_config(["turtle_0", "1", "2"])
+    assert (defaults.yaw, defaults.frame, defaults.xy_std, defaults.yaw_std) == (0.0, "map", 0.5, math.pi / 12)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.x = 0.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["turtle_0", "nan", "0"], "x must be finite, got nan"),
+    (["turtle_0", "0", "0", "inf"], "yaw must be finite"),
+    (["turtle_0", "0", "0", "--timeout", "-1"], "--timeout must be >= 0, got -1"),
+    (["turtle_0", "0", "0", "--xy-std", "-0.5"], "--xy-std must be >= 0"),
+])
+def test_load_config_names_bad_values(argv: list, message: str) -> None:
+    with pytest.raises(ValueError, match=re.escape(message)):
+        sip.load_config(argv)
