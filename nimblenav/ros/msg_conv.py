@@ -12,7 +12,7 @@ import numpy as np
 import rospy
 from geometry_msgs.msg import Pose, PoseStamped, Quaternion, TransformStamped
 from nav_msgs.msg import MapMetaData, OccupancyGrid, Path
-from sensor_msgs.msg import CompressedImage, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from nimblenav.localization import transform, translation_quaternion
 from nimblenav.mapping.image_codec import image_from_compressed, image_from_raw, image_to_raw
@@ -81,13 +81,23 @@ def pose_to_matrix(pose: Pose) -> np.ndarray:
     return transform((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
 
 
+def pose3d(position: Sequence[float], orientation: Sequence[float]) -> Pose:
+    """geometry_msgs/Pose of a position ``(x, y, z)`` and a unit quaternion ``(x, y, z, w)``."""
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(c) for c in position)
+    q = pose.orientation
+    q.x, q.y, q.z, q.w = (float(c) for c in orientation)
+    return pose
+
+
+def pose3d_stamped(position: Sequence[float], orientation: Sequence[float], header: Any) -> PoseStamped:
+    """PoseStamped of a 3-D pose (see :func:`pose3d`) under ``header``."""
+    return PoseStamped(header=header, pose=pose3d(position, orientation))
+
+
 def matrix_to_pose(T: np.ndarray) -> Pose:
     """geometry_msgs/Pose of a 4x4 transform."""
-    (x, y, z), (qx, qy, qz, qw) = translation_quaternion(T)
-    pose = Pose()
-    pose.position.x, pose.position.y, pose.position.z = x, y, z
-    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = qx, qy, qz, qw
-    return pose
+    return pose3d(*translation_quaternion(T))
 
 
 def transform_to_matrix(msg: TransformStamped) -> np.ndarray:
@@ -170,6 +180,20 @@ def image_to_msg(image: np.ndarray, header: Any) -> Image:
     raw = image_to_raw(image)
     return Image(header=header, height=raw.height, width=raw.width, encoding=raw.encoding, is_bigendian=0,
                  step=raw.step, data=raw.data)
+
+
+def camera_info_msg(k: np.ndarray, width: int, height: int, header: Any) -> CameraInfo:
+    """CameraInfo of an ideal pinhole camera: 3x3 ``k`` at this image size, no distortion, P = [K | 0]."""
+    k = np.asarray(k, dtype=float).reshape(3, 3)
+    info = CameraInfo()
+    info.header = header
+    info.width, info.height = int(width), int(height)
+    info.distortion_model = "plumb_bob"
+    info.D = [0.0] * 5
+    info.K = k.ravel().tolist()
+    info.R = np.eye(3).ravel().tolist()
+    info.P = np.hstack([k, np.zeros((3, 1))]).ravel().tolist()
+    return info
 
 
 def path_to_xy(msg: Path) -> List[Tuple[float, float]]:

@@ -67,7 +67,7 @@ from sensor_msgs.msg import CameraInfo, Image, NavSatFix, NavSatStatus
 from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger, TriggerResponse
 
-from nimblenav.ros.msg_conv import image_from_msg, image_to_msg
+from nimblenav.ros.msg_conv import camera_info_msg, image_from_msg, image_to_msg, pose3d_stamped
 from nimblenav.uav import capture as cap
 from nimblenav.uav import commands
 from nimblenav.uav import telemetry as tm
@@ -191,20 +191,6 @@ def _no_camera() -> np.ndarray:
     raise cap.CaptureError("no camera source configured: set ~camera_source (device, file or topic:<name>)")
 
 
-def camera_info_msg(camera: cap.CameraModel, width: int, height: int, header: Any) -> CameraInfo:
-    """CameraInfo for a frame: pinhole K at this size, no distortion, P = [K | 0]."""
-    k = camera.camera_matrix(width, height)
-    info = CameraInfo()
-    info.header = header
-    info.width, info.height = width, height
-    info.distortion_model = "plumb_bob"
-    info.D = [0.0] * 5
-    info.K = k.ravel().tolist()
-    info.R = np.eye(3).ravel().tolist()
-    info.P = np.hstack([k, np.zeros((3, 1))]).ravel().tolist()
-    return info
-
-
 def navsatfix_msg(lat: float, lon: float, alt: float, header: Any) -> NavSatFix:
     """A NavSatFix with a fix and unknown covariance."""
     fix = NavSatFix()
@@ -218,13 +204,7 @@ def navsatfix_msg(lat: float, lon: float, alt: float, header: Any) -> NavSatFix:
 
 def pose_msg(snapshot: tm.Telemetry, header: Any) -> PoseStamped:
     """PoseStamped of the local position and attitude in ENU / FLU."""
-    (x, y, z), (qx, qy, qz, qw) = tm.enu_pose(snapshot.local, snapshot.attitude)
-    msg = PoseStamped()
-    msg.header = header
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
-    msg.pose.orientation.x, msg.pose.orientation.y = qx, qy
-    msg.pose.orientation.z, msg.pose.orientation.w = qz, qw
-    return msg
+    return pose3d_stamped(*tm.enu_pose(snapshot.local, snapshot.attitude), header)
 
 
 class UavBridgeNode:
@@ -366,7 +346,7 @@ class UavBridgeNode:
         self.capture_pose_pub.publish(pose_msg(shot.telemetry, pose_header))
         self.capture_alt_pub.publish(Float64(data=shot.altitude_m))
         self.gsd_pub.publish(Float64(data=shot.gsd_m_per_px))
-        self.info_pub.publish(camera_info_msg(self.config.camera, width, height, header))
+        self.info_pub.publish(camera_info_msg(self.config.camera.camera_matrix(width, height), width, height, header))
         self.image_pub.publish(image_to_msg(shot.image, header))
 
     # ------------------------------------------------------------------ services

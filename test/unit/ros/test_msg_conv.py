@@ -71,3 +71,25 @@ def test_images_round_trip() -> None:
     np.testing.assert_array_equal(mc.image_from_msg(msg), bgr)
     mono = mc.image_to_msg(bgr[:, :, 0], header)
     assert (mono.encoding, mono.step) == ("mono8", 3)
+
+
+def test_pose3d_keeps_height_and_full_rotation() -> None:
+    q = (0.1, -0.2, 0.3, math.sqrt(1 - 0.14))
+    msg = mc.pose3d_stamped((1.0, 2.0, 30.0), q, Header(frame_id="local_enu", stamp=STAMP))
+    assert (msg.header.frame_id, msg.header.stamp) == ("local_enu", STAMP)
+    p, o = msg.pose.position, msg.pose.orientation
+    assert (p.x, p.y, p.z) == (1.0, 2.0, 30.0)
+    assert (o.x, o.y, o.z, o.w) == pytest.approx(q)
+    T = mc.pose_to_matrix(msg.pose)
+    back = mc.matrix_to_pose(T)
+    assert (back.position.z, back.orientation.w) == pytest.approx((30.0, q[3]))
+
+
+def test_camera_info_is_an_ideal_pinhole() -> None:
+    k = np.array([[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]])
+    info = mc.camera_info_msg(k, 640, 480, Header(frame_id="camera"))
+    assert (info.width, info.height, info.header.frame_id, info.distortion_model) == (640, 480, "camera", "plumb_bob")
+    assert list(info.D) == [0.0] * 5
+    assert list(info.K) == k.ravel().tolist()
+    assert list(info.R) == np.eye(3).ravel().tolist()
+    assert np.array(info.P).reshape(3, 4).tolist() == np.hstack([k, np.zeros((3, 1))]).tolist()
