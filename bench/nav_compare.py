@@ -101,7 +101,7 @@ import yaml
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
 sys.path.insert(0, ROOT)
 
-from procs import cpu_seconds, descendants, free_port, proc_stat  # noqa: E402 (bench/procs.py)
+from procs import cpu_description, cpu_seconds, descendants, free_port, proc_stat  # noqa: E402 (bench/procs.py)
 
 from nimblenav.mapping.map_files import OCCUPIED, read_map, write_map  # noqa: E402
 
@@ -657,26 +657,6 @@ def print_map(name: str, info: Dict[str, Any], results: Dict[str, Dict[str, Any]
           f"{fmt(real_mean)} s (1.2x = {fmt(None if real_mean is None else 1.2 * real_mean)} s)")
     print(f"{name}: stand-in meets the goal (at least the real stack's successes, within 1.2x its mean time to "
           f"goal): {verdict}")
-
-
-def cpu_description() -> str:
-    model, flags = "", set()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                key, _, value = line.partition(":")
-                if key.strip() == "model name" and not model:
-                    model = value.strip()
-                elif key.strip() == "flags" and not flags:
-                    flags = set(value.split())
-    except OSError:
-        pass
-    wanted = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512bw", "avx512_vnni", "avx512_bf16", "amx_tile",
-              "amx_bf16", "amx_int8")
-    have = [w for w in wanted if w in flags]
-    lacks = [w for w in wanted if w not in flags]
-    return (f"cpu: {model or 'unknown'}, {os.cpu_count()} cores; flags {' '.join(have) or 'none'}"
-            f"{'; lacks ' + ' '.join(lacks) if lacks else ''}")
 
 
 def main() -> int:

@@ -58,3 +58,24 @@ def cpu_seconds(pids: Sequence[int], needle: str) -> float:
         if fields and len(fields) > 12:
             total += (int(fields[11]) + int(fields[12])) / HZ
     return total
+
+
+def cpu_description() -> str:
+    """One line: the CPU model, core count and which SIMD / matrix extensions it has (from /proc/cpuinfo)."""
+    model, flags = "", set()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                if key.strip() == "model name" and not model:
+                    model = value.strip()
+                elif key.strip() == "flags" and not flags:
+                    flags = set(value.split())
+    except OSError:
+        pass
+    wanted = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512bw", "avx512_vnni", "avx512_bf16", "amx_tile",
+              "amx_bf16", "amx_int8")
+    have = [w for w in wanted if w in flags]
+    lacks = [w for w in wanted if w not in flags]
+    return (f"cpu: {model or 'unknown'}, {os.cpu_count()} cores; flags {' '.join(have) or 'none'}"
+            f"{'; lacks ' + ' '.join(lacks) if lacks else ''}")

@@ -17,7 +17,13 @@ import math
 import sys
 from typing import List, Optional, Tuple
 
-from nimblenav.mapping.generator import METHODS, GeneratorConfig, generate_map, load_image
+from nimblenav.mapping.generator import (
+    DEFAULT_WORK_PX_PER_CELL,
+    METHODS,
+    GeneratorConfig,
+    generate_map,
+    load_image,
+)
 from nimblenav.mapping.scale import (
     DEFAULT_FREE_FRACTION,
     DEFAULT_RESOLUTION_M,
@@ -86,6 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
                              "or the lower-left corner's map coordinates X,Y in metres")
     parser.add_argument("--free-fraction", type=float, default=DEFAULT_FREE_FRACTION, metavar="F",
                         help="share of a cell that must be free for it to be free (default %(default)s)")
+    parser.add_argument("--work-px-per-cell", type=float, default=DEFAULT_WORK_PX_PER_CELL, metavar="N",
+                        help="segment frames finer than N pixels per map cell at a reduced resolution "
+                             "(integer box mean) so the work follows the map; 0 = full resolution "
+                             "(default %(default)s)")
     parser.add_argument("--keep-robot", action="store_true",
                         help="leave the robot's own rectangle as segmented (default: mark it free)")
     parser.add_argument("--format", choices=("pgm", "png"), default="pgm", help="map image format")
@@ -104,7 +114,7 @@ def config_from_args(args: argparse.Namespace) -> GeneratorConfig:
         method=args.method, checkpoint=args.checkpoint, scale=args.scale, robot_size_m=args.robot_size,
         resolution=args.resolution, canvas_cells=args.canvas, fit=args.fit, yaw=math.radians(args.yaw),
         origin=args.origin, free_fraction=args.free_fraction, clear_robot=not args.keep_robot,
-        fast=args.fast, image_format=args.format)
+        fast=args.fast, image_format=args.format, work_px_per_cell=args.work_px_per_cell)
 
 
 def main(argv: Optional[List[str]] = None) -> int:

@@ -22,7 +22,9 @@ The decoders for ``sensor_msgs/Image`` and ``CompressedImage`` payloads live in
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -39,6 +41,7 @@ from nimblenav.mapping.scale import (
     DEFAULT_RESOLUTION_M,
     FIT_MODES,
     TURTLEBOT3_BURGER_SIZE_M,
+    MapDoesNotFitError,
     OriginSpec,
     ScaledMap,
     ScaleEstimate,
@@ -46,6 +49,7 @@ from nimblenav.mapping.scale import (
     as_free_mask,
     parse_scale,
     resolve_origin,
+    rotation_for_yaw,
     scale_mask,
 )
 
@@ -55,6 +59,11 @@ METHODS = ("controlled", "unet", "mask")
 
 #: A segmenter: BGR uint8 (H, W, 3) image -> (H, W) bool, True = free.
 Segmenter = Callable[[np.ndarray], np.ndarray]
+
+#: Default working resolution, pixels per map cell: the paper's frames (a 3 m arena in 1280x768,
+#: ~4.9 mm/px) have ~10 px per 5 cm cell, the regime the controlled pipeline's pixel-sized kernels
+#: are tuned for, where a 2 cm wall is ~4 px wide and the 90 % free-cell rule still sees it.
+DEFAULT_WORK_PX_PER_CELL = 10.0
 
 @dataclass(frozen=True)
 class GeneratorConfig:
@@ -76,6 +85,10 @@ class GeneratorConfig:
         clear_robot: mark the robot's rectangle free when the scale came from it.
         fast: ask the controlled pipeline for its fast path.
         image_format: ``"pgm"`` (map_saver's) or ``"png"``.
+        work_px_per_cell: segment at a working resolution of at least this many pixels per map
+            cell: a frame finer than that is reduced by the integer factor
+            ``floor(px_per_cell / work_px_per_cell)`` (a box mean) before segmentation, so the
+            work follows the map, not the camera (see :func:`work_reduction`); 0 = never reduce.
     """
 
     method: str = "controlled"
@@ -91,6 +104,7 @@ class GeneratorConfig:
     clear_robot: bool = True
     fast: bool = False
     image_format: str = "pgm"
+    work_px_per_cell: float = DEFAULT_WORK_PX_PER_CELL
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -101,6 +115,8 @@ class GeneratorConfig:
             raise ValueError(f"fit must be one of {', '.join(FIT_MODES)}, got {self.fit!r}")
         if self.image_format not in ("pgm", "png"):
             raise ValueError(f"image_format must be 'pgm' or 'png', got {self.image_format!r}")
+        if not self.work_px_per_cell >= 0:  # also refuses NaN
+            raise ValueError(f"work_px_per_cell must be >= 0 (0 = full resolution), got {self.work_px_per_cell}")
         if isinstance(self.scale, str):
             # Parsed once here so that a bad spec fails before any image is processed.
             object.__setattr__(self, "scale", parse_scale(self.scale, self.robot_size_m))
@@ -123,6 +139,8 @@ class GeneratedMap:
     yaml_path: Optional[str] = None
     debug_paths: List[str] = field(default_factory=list)
     timings_ms: Dict[str, float] = field(default_factory=dict)
+    #: ``mask`` is at 1/work_scale of the image's resolution (see ``GeneratorConfig.work_px_per_cell``).
+    work_scale: int = 1
 
     def occupancy(self) -> map_files.OccupancyMap:
         """The grid as the map it is, in memory: what map_server serves from the files written.
@@ -216,6 +234,48 @@ def segment(image: np.ndarray, segmenter: Segmenter) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 
 
+def work_reduction(m_per_px: float, resolution: float, work_px_per_cell: float = DEFAULT_WORK_PX_PER_CELL) -> int:
+    """Integer factor by which a frame is reduced before segmentation (1 = full resolution).
+
+    The largest ``f`` that keeps at least ``work_px_per_cell`` pixels per map cell. An integer
+    factor makes the reduction an exact f x f box mean, so pixel edges stay on cell edges and a
+    thin wall keeps its share of each cell's area (what the free-cell rule votes on).
+
+    Examples:
+        >>> work_reduction(0.001, 0.05), work_reduction(0.0049, 0.05), work_reduction(0.001, 0.05, 0)
+        (5, 1, 1)
+    """
+    if work_px_per_cell <= 0:
+        return 1
+    return max(1, int(math.floor(resolution / m_per_px / work_px_per_cell + 1e-9)))
+
+
+def check_fits(image_hw: Tuple[int, int], m_per_px: float, config: GeneratorConfig) -> None:
+    """Raise :class:`MapDoesNotFitError` now, before any segmentation, when ``fit="error"`` will.
+
+    The scaled size is known from the scale alone; a frame that cannot fit the canvas is refused
+    in microseconds instead of after segmenting it (a 54 MP frame at 1 cm/px is 1800 cells wide).
+    """
+    if config.fit != "error":
+        return
+    factor = m_per_px / config.resolution
+    size = (max(1, int(round(image_hw[1] * factor))), max(1, int(round(image_hw[0] * factor))))
+    if config.yaw != 0.0:
+        size = rotation_for_yaw(size, config.yaw)[1]
+    cells_h, cells_w = (int(c) for c in config.canvas_cells)
+    if size[0] > cells_w or size[1] > cells_h:
+        raise MapDoesNotFitError(
+            f"the scaled map would be {size[0]}x{size[1]} cells, larger than the {cells_w}x{cells_h} "
+            "canvas; pass fit='crop' (--fit crop) to keep its middle, fit='grow' (--fit grow) to "
+            "enlarge the canvas, or check the scale")
+
+
+def _reduce(image: np.ndarray, f: int) -> np.ndarray:
+    """The image as f x f box means (the last < f rows/columns dropped: under 1/10 of a cell)."""
+    h, w = (image.shape[0] // f) * f, (image.shape[1] // f) * f
+    return cv2.resize(image[:h, :w], (w // f, h // f), interpolation=cv2.INTER_AREA)
+
+
 def generate_map(
     image: np.ndarray,
     config: Optional[GeneratorConfig] = None,
@@ -246,6 +306,18 @@ def generate_map(
     estimate = config.scale_source().resolve(image)
     timings["scale_source"] = _lap(start)
     LOG.info("scale %.3f mm/px (%s)", estimate.m_per_px * 1000, estimate.source)
+    check_fits(image.shape[:2], estimate.m_per_px, config)
+
+    # Work at the map's needs: a frame with far more pixels per cell than segmentation needs is
+    # reduced first, so a 50 MP frame costs about what its map needs, not what the camera gave.
+    full = image
+    f = work_reduction(estimate.m_per_px, config.resolution, config.work_px_per_cell)
+    if f > 1:
+        start = time.perf_counter()
+        image = _reduce(image, f)
+        timings["reduce"] = _lap(start)
+        LOG.info("reduced %dx%d to %dx%d (1/%d) to segment at %.1f px per cell", full.shape[1], full.shape[0],
+                 image.shape[1], image.shape[0], f, config.resolution / (estimate.m_per_px * f))
 
     start = time.perf_counter()
     seg = segmenter or make_segmenter(config.method, config.checkpoint, config.fast)
@@ -258,15 +330,21 @@ def generate_map(
     if estimate.roi is not None and config.clear_robot:
         roi = estimate.roi
         mask = mask.copy()
-        mask[roi.y:roi.y + roi.height, roi.x:roi.x + roi.width] = True
-    scaled = scale_mask(mask, estimate.m_per_px, resolution=config.resolution,
+        # In working pixels, rounded outwards: every pixel the robot touches is floor.
+        mask[roi.y // f:-(-(roi.y + roi.height) // f), roi.x // f:-(-(roi.x + roi.width) // f)] = True
+    scaled = scale_mask(mask, estimate.m_per_px * f, resolution=config.resolution,
                         canvas_cells=config.canvas_cells, fit=config.fit, yaw=config.yaw,
                         origin=config.origin, free_fraction=config.free_fraction)
+    if f > 1:
+        # Callers place things by the frame's own pixels: back to them (u_work = u / f).
+        to_canvas = scaled.image_to_canvas.copy()
+        to_canvas[:, :2] /= f
+        scaled = dataclasses.replace(scaled, m_per_px=float(estimate.m_per_px), image_to_canvas=to_canvas)
     timings["scale"] = _lap(start)
     LOG.info("resampled to %dx%d cells at %.3f m/cell%s", scaled.size_cells[0], scaled.size_cells[1],
              scaled.resolution, " (cropped)" if scaled.cropped else "")
 
-    result = GeneratedMap(scaled=scaled, mask=mask, scale=estimate, timings_ms=timings)
+    result = GeneratedMap(scaled=scaled, mask=mask, scale=estimate, timings_ms=timings, work_scale=f)
     if out_stem is not None:
         start = time.perf_counter()
         result.image_path, result.yaml_path = map_files.write_map(
@@ -295,9 +373,11 @@ def render_overlay(image: np.ndarray, mask: np.ndarray, roi_xywh: Optional[Seque
 def write_debug_images(debug_dir: str, name: str, image: np.ndarray, result: GeneratedMap) -> List[str]:
     """Write the mask (white = free), the overlay and the map image as PNGs; return their paths."""
     roi = result.scale.roi
+    f = result.work_scale  # ``image`` is the working image the mask was made from
     images = {
         "mask": np.where(result.mask, 255, 0).astype(np.uint8),
-        "overlay": render_overlay(image, result.mask, None if roi is None else (roi.x, roi.y, roi.width, roi.height)),
+        "overlay": render_overlay(image, result.mask, None if roi is None else
+                                  (roi.x // f, roi.y // f, max(1, roi.width // f), max(1, roi.height // f))),
         "map": map_files.grid_to_pgm_pixels(result.scaled.grid),
     }
     paths = []

@@ -304,12 +304,17 @@ def detect_robot_roi(image: np.ndarray, marker: Optional[RobotMarker] = None) ->
     low = marker.aspect * (1.0 - marker.aspect_tolerance)
     high = marker.aspect * (1.0 + marker.aspect_tolerance)
     best: Optional[Tuple[float, PixelRect]] = None
-    for label in range(1, count):
+    # The size, extent and aspect tests on every blob at once: a noisy frame has millions of
+    # blobs, and a Python loop over them all would cost seconds (issue 21); few pass.
+    w_all, h_all = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
+    short_all = np.maximum(np.minimum(w_all, h_all), 1)
+    ratio = np.maximum(w_all, h_all) / short_all
+    passing = ((np.minimum(w_all, h_all) >= marker.min_side_px)
+               & (stats[:, cv2.CC_STAT_AREA] >= marker.min_extent * w_all * h_all)
+               & (ratio >= low) & (ratio <= high))
+    passing[0] = False  # label 0 is the background
+    for label in np.flatnonzero(passing):
         x, y, w, h, area = (int(v) for v in stats[label])
-        if min(w, h) < marker.min_side_px or area < marker.min_extent * w * h:
-            continue
-        if not low <= max(w, h) / min(w, h) <= high:
-            continue
         contrast = _plate_contrast(grey[y:y + h, x:x + w], labels[y:y + h, x:x + w] == label)
         if contrast >= marker.min_plate_contrast and (best is None or contrast > best[0]):
             best = (contrast, PixelRect(x, y, w, h))

@@ -26,6 +26,12 @@ ROS Parameters (private):
     ~once (bool, false): stop listening to the topic after the first map made.
     ~map_topic (str, "~map"): where the OccupancyGrid goes.
     ~frame_id (str, "map"): the grid's header frame.
+    ~work_px_per_cell (float, 10.0): frames finer than this many pixels per map cell are reduced
+        (an integer box mean) before segmentation; 0 = always full resolution.
+    ~max_pixels (int, 60000000): a frame with more pixels is refused (before decoding where the
+        size is known: Image fields, PNG/JPEG header); status "refused: ..."; 0 = no limit.
+    ~timeout (float, 60.0): seconds one frame may take; generation runs in a child process that
+        is killed at the deadline (status "error: ... stopped after ..."); 0 = no limit, in-process.
 
 Subscribers:
     <image_topic> (sensor_msgs/Image): bgr8, rgb8, bgra8, rgba8 or mono8; others are refused.
@@ -33,11 +39,13 @@ Subscribers:
 
 Publishers:
     <map_topic> (nav_msgs/OccupancyGrid, latched): the last map made.
-    ~status (std_msgs/String, latched): "waiting: ...", "ok: <summary>" or "error: <reason>".
+    ~status (std_msgs/String, latched): "waiting: ...", "ok: <summary>", "refused: <reason>" (over
+        ~max_pixels) or "error: <reason>" (bad frame, timeout).
 
 Pictures are processed on a worker thread through a one-slot queue (a newer picture replaces
 one not yet started), so callbacks never block; a bad picture logs an error, sets the status
-and the node keeps running.
+and the node keeps running. A refused or timed-out frame leaves the previous map (files and the
+latched grid) as it was (:mod:`nimblenav.mapping.budget`).
 """
 from __future__ import annotations
 
@@ -50,7 +58,15 @@ from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import String
 
-from nimblenav.mapping.generator import GeneratedMap, GeneratorConfig, generate_map, load_image
+from nimblenav.mapping.budget import (
+    DEFAULT_MAX_PIXELS,
+    DEFAULT_TIMEOUT_S,
+    FrameBudget,
+    FrameRefusedError,
+    encoded_size,
+    run_bounded,
+)
+from nimblenav.mapping.generator import DEFAULT_WORK_PX_PER_CELL, GeneratedMap, GeneratorConfig, load_image
 from nimblenav.mapping.map_files import OccupancyMap
 from nimblenav.ros.msg_conv import image_from_compressed_msg, image_from_msg, occupancy_map_to_msg
 
@@ -67,6 +83,7 @@ class NodeConfig:
     once: bool
     map_topic: str
     frame_id: str
+    budget: FrameBudget = FrameBudget()
 
 
 def _origin_param(value: Any) -> Any:
@@ -92,11 +109,14 @@ def load_config() -> NodeConfig:
         clear_robot=bool(p("~clear_robot", True)),
         fast=bool(p("~fast", False)),
         image_format=str(p("~image_format", "pgm")),
+        work_px_per_cell=float(p("~work_px_per_cell", DEFAULT_WORK_PX_PER_CELL)),
     )
+    budget = FrameBudget(max_pixels=int(p("~max_pixels", DEFAULT_MAX_PIXELS)),
+                         timeout_s=float(p("~timeout", DEFAULT_TIMEOUT_S)))
     return NodeConfig(generator=generator, output=str(p("~output", "")), debug_dir=str(p("~debug_dir", "")),
                       image_file=str(p("~image_file", "")), image_topic=str(p("~image_topic", "image")),
                       once=bool(p("~once", False)), map_topic=str(p("~map_topic", "~map")),
-                      frame_id=str(p("~frame_id", "map")))
+                      frame_id=str(p("~frame_id", "map")), budget=budget)
 
 
 class LatestSlot:
@@ -149,13 +169,31 @@ class MapGeneratorNode:
         self.worker.start()
 
     def _on_image(self, msg: Image) -> None:
-        # Decoding happens on the worker, so a bad frame is reported like any other failure.
-        self.slot.put(f"Image {msg.width}x{msg.height} {msg.encoding}",
-                      lambda: image_from_msg(msg))
+        # Decoding happens on the worker, so a bad frame is reported like any other failure;
+        # an oversized one is refused here, before its pixels are touched.
+        label = f"Image {msg.width}x{msg.height} {msg.encoding}"
+        if self._admit(label, (msg.width, msg.height)):
+            self.slot.put(label, lambda: image_from_msg(msg))
 
     def _on_compressed(self, msg: CompressedImage) -> None:
-        self.slot.put(f"CompressedImage {msg.format or '?'} {len(msg.data)} bytes",
-                      lambda: image_from_compressed_msg(msg))
+        label = f"CompressedImage {msg.format or '?'} {len(msg.data)} bytes"
+        if self._admit(label, encoded_size(msg.data)):
+            self.slot.put(label, lambda: image_from_compressed_msg(msg))
+
+    def _admit(self, label: str, size: Optional[Tuple[int, int]]) -> bool:
+        """False (logged, status set) when the frame's known size is over ``~max_pixels``."""
+        if size is None:
+            return True  # checked again after decoding
+        try:
+            self.config.budget.check_size(*size)
+        except FrameRefusedError as exc:
+            self._refused(label, exc)
+            return False
+        return True
+
+    def _refused(self, label: str, exc: Exception) -> None:
+        rospy.logwarn("map_generator: %s: %s; the previous map stays", label, exc)
+        self._status(f"refused: {label}: {exc}")
 
     def _work(self) -> None:
         while not rospy.is_shutdown():
@@ -169,7 +207,11 @@ class MapGeneratorNode:
         cfg = self.config
         try:
             image = decode()
-            result = generate_map(image, cfg.generator, cfg.output or None, debug_dir=cfg.debug_dir or None)
+            result = run_bounded(image, cfg.generator, cfg.output or None, debug_dir=cfg.debug_dir or None,
+                                 budget=cfg.budget)
+        except FrameRefusedError as exc:
+            self._refused(label, exc)
+            return None
         except Exception as exc:  # noqa: BLE001 - one bad picture must not kill the node
             rospy.logerr("map_generator: %s: %s", label, exc)
             self._status(f"error: {label}: {exc}")

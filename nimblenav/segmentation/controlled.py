@@ -259,70 +259,142 @@ def _fill_contours(shape: Tuple[int, int], contours: List[np.ndarray]) -> np.nda
     return mask.astype(bool)
 
 
-def _pick(contours: List[np.ndarray], candidates: List[int], params: ControlledParams,
-          scale: float, by_area: Optional[List[float]] = None) -> Optional[int]:
-    """Index of the chosen contour among ``candidates``: largest score, or containing the point."""
-    if not candidates:
+def _label(mask: np.ndarray, connectivity: int) -> Tuple[np.ndarray, np.ndarray]:
+    """Connected components of a uint8 mask (non-zero = member): (labels int32, stats).
+
+    Label 0 is the mask's zero pixels. One linear pass whatever the content: this, not contour
+    tracing, is how the ROI functions look at regions, because ``cv2.findContours`` makes one
+    Python array per contour and a noisy frame has millions (issue 21: minutes and gigabytes).
+    """
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=connectivity, ltype=cv2.CV_32S)
+    return labels, stats
+
+
+def _trace(mask: np.ndarray) -> List[np.ndarray]:
+    """Outer contours of a uint8 mask; only ever called on one chosen region (one contour)."""
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    return list(contours)
+
+
+def _on_border(stats: np.ndarray, shape: Tuple[int, int]) -> np.ndarray:
+    """Per label: does the component touch the image border?"""
+    x, y = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
+    return ((x == 0) | (y == 0) | (x + stats[:, cv2.CC_STAT_WIDTH] == shape[1])
+            | (y + stats[:, cv2.CC_STAT_HEIGHT] == shape[0]))
+
+
+def _outside(blocked: np.ndarray) -> np.ndarray:
+    """Pixels 4-connected to the image border without crossing ``blocked`` (bool), as bool."""
+    labels, stats = _label(np.logical_not(blocked).view(np.uint8), 4)
+    lut = _on_border(stats, blocked.shape)
+    lut[0] = False  # label 0 is ``blocked`` itself
+    return lut[labels]
+
+
+def _point_pixel(shape: Tuple[int, int], params: ControlledParams, scale: float) -> Optional[Tuple[int, int]]:
+    """(row, col) of ``roi_point`` at this resolution, or None when it lies outside the image."""
+    x, y = params.roi_point  # type: ignore[misc]
+    col, row = int(math.floor(float(x) / scale)), int(math.floor(float(y) / scale))
+    if not (0 <= row < shape[0] and 0 <= col < shape[1]):
         return None
-    if params.roi_mode == "point":
-        x, y = params.roi_point  # type: ignore[misc]
-        pt = (float(x) / scale, float(y) / scale)
-        inside = [i for i in candidates if cv2.pointPolygonTest(contours[i], pt, False) >= 0]
-        if not inside:
-            return None
-        return max(inside, key=lambda i: cv2.contourArea(contours[i]))
-    score = by_area if by_area is not None else [cv2.contourArea(contours[i]) for i in candidates]
-    return candidates[int(np.argmax(score))]
+    return row, col
 
 
 def paper_roi(binary: np.ndarray, params: ControlledParams, scale: float = 1.0) -> np.ndarray:
-    """Stage 7: the ROI cut from an Otsu image (white = structure) by the paper's contour rule."""
+    """Stage 7: the ROI cut from an Otsu image (white = structure) by the paper's contour rule.
+
+    The filled external contour of a white component is that component with every hole in it,
+    i.e. a connected (8-) region of "not reachable from the border through black"; the largest
+    such region (``'largest'``, by pixel area) or the one holding the point (``'point'``) is the
+    ROI. Computed by labelling (linear), not by tracing every contour.
+    """
+    shape = binary.shape
     if params.roi_mode == "none":
-        return np.ones(binary.shape, bool)
-    contours, _ = cv2.findContours(binary, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    contours = list(contours)
-    chosen = _pick(contours, list(range(len(contours))), params, scale)
-    return _fill_contours(binary.shape, [] if chosen is None else [contours[chosen]])
+        return np.ones(shape, bool)
+    filled = np.logical_not(_outside(binary > 0))
+    labels, stats = _label(filled.view(np.uint8), 8)
+    if params.roi_mode == "point":
+        at = _point_pixel(shape, params, scale)
+        chosen = 0 if at is None else int(labels[at])
+    else:
+        area = stats[1:, cv2.CC_STAT_AREA]
+        chosen = 1 + int(np.argmax(area)) if area.size else 0
+    if chosen == 0:
+        return np.zeros(shape, bool)
+    return labels == chosen
 
 
 def refined_roi(obstacles: np.ndarray, params: ControlledParams, scale: float = 1.0
                 ) -> Tuple[np.ndarray, np.ndarray]:
-    """ROI and filled small holes from an obstacle mask (uint8 0/1), by one two-level contour pass.
+    """ROI and filled small holes from an obstacle mask (uint8 0/1), in a fixed number of linear passes.
 
-    ``'largest'`` picks the outer contour around the largest enclosed free region (the arena
-    inside its outer wall); ``'point'`` the outer contour containing the point.
+    Holes are free regions (4-connected) that do not reach the image border; those up to
+    ``hole_limit()`` px (full-resolution px: ``scale`` is the mask's reduction) are filled.
+    ``'largest'`` picks the largest region enclosed by an outermost obstacle component (the arena
+    inside its outer wall; the room floor outside is not enclosed) and returns that component's
+    filled outline; ``'point'`` the enclosed region (or outermost obstacle) holding the point.
+    With ``roi_hull`` the outline is clipped to the convex hull of the chosen region.
+
+    The work is four connected-component labellings, a few masks and one contour trace (of the
+    chosen region), so time and memory are linear in the pixels whatever the content: a noisy
+    frame's millions of specks are never enumerated one by one.
 
     Returns:
         (roi, small_holes): bool masks at ``obstacles``' resolution.
     """
     shape = obstacles.shape
-    contours, hierarchy = cv2.findContours(obstacles, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
-    contours = list(contours)
-    if not contours:
-        empty = np.zeros(shape, bool)
-        return (np.ones(shape, bool) if params.roi_mode == "none" else empty), empty
-    parent = hierarchy[0][:, 3]
-    holes = np.flatnonzero(parent >= 0)
-    hole_area = np.array([cv2.contourArea(contours[i]) for i in holes]) * scale * scale
-    small = _fill_contours(shape, [contours[i] for i, a in zip(holes, hole_area) if a <= params.hole_limit()])
+    limit = params.hole_limit()
+    labels, stats = _label(cv2.compare(obstacles, 0, cv2.CMP_EQ), 4)
+    border = _on_border(stats, shape)
+    border[0] = False  # label 0 = the obstacles
+    small_lut = ~border & (stats[:, cv2.CC_STAT_AREA] * (scale * scale) <= limit)
+    small_lut[0] = False
+    small = small_lut[labels]
     if params.roi_mode == "none":
         return np.ones(shape, bool), small
+    outside = border[labels]  # free floor reachable from the border (the room)
+    del labels
+    blocked = (obstacles > 0) | small
+    # Outermost obstacle components: those touching the room (8-adjacent, as obstacles connect)
+    # or the border. Islands inside a hole touch neither.
+    comp, _ = _label(blocked.view(np.uint8), 8)
+    near = cv2.dilate(outside.view(np.uint8), np.ones((3, 3), np.uint8)).view(np.bool_) & blocked
+    top_lut = np.zeros(int(comp.max()) + 1, bool)
+    top_lut[comp[near]] = True
+    for edge in (comp[0], comp[-1], comp[:, 0], comp[:, -1]):
+        top_lut[edge] = True
+    top_lut[0] = False
+    top = top_lut[comp]
+    # Each 4-connected region enclosed by outermost components (islands and all) is one hole.
+    holes, hstats = _label((~outside & ~top).view(np.uint8), 4)
     if params.roi_mode == "point":
-        # The free region holding the point; else (the point is on an obstacle) its outer contour.
-        hole = _pick(contours, list(holes), params, scale)
-        if hole is None:
-            outer = _pick(contours, list(np.flatnonzero(parent < 0)), params, scale)
-            return _fill_contours(shape, [] if outer is None else [contours[outer]]), small
-    else:
-        big = [i for i, a in zip(holes, hole_area) if a > params.hole_limit()]
-        if not big:
+        at = _point_pixel(shape, params, scale)
+        if at is None:
             return np.zeros(shape, bool), small
-        hole = big[int(np.argmax([cv2.contourArea(contours[i]) for i in big]))]
-    roi = _fill_contours(shape, [contours[int(parent[hole])]])
+        hole = int(holes[at])
+        if hole == 0:
+            # On an outermost obstacle: its filled outline (no hull: there is no region to hull);
+            # in the room: nothing encloses the point.
+            owner = int(comp[at]) if top[at] else 0
+            return (np.zeros(shape, bool) if owner == 0 else ~_outside(comp == owner)), small
+    else:
+        area = hstats[1:, cv2.CC_STAT_AREA] * (scale * scale)
+        if not area.size or area.max() <= limit:
+            return np.zeros(shape, bool), small
+        hole = 1 + int(np.argmax(area))
+    region = holes == hole
+    # The enclosing component: left of the region's leftmost pixel (a ray to the left leaves the
+    # region there and meets the outermost component around it; the region never touches the border).
+    col = int(hstats[hole, cv2.CC_STAT_LEFT])
+    row = int(np.argmax(region[:, col]))
+    roi = ~_outside(comp == comp[row, col - 1])
     if params.roi_hull:
         # Room floor pockets walled in by clutter that touches the outer wall belong to the same
-        # outline; the convex hull of the arena's own free region excludes them.
-        roi &= _fill_contours(shape, [cv2.convexHull(contours[hole])])
+        # outline; the convex hull of the arena's own region excludes them. Grown by one pixel:
+        # the hole's outline runs on the wall pixels around the region, as a hole contour does.
+        points = np.concatenate(_trace(region.view(np.uint8)))
+        hull = _fill_contours(shape, [cv2.convexHull(points)])
+        roi &= cv2.dilate(hull.view(np.uint8), np.ones((3, 3), np.uint8)).view(np.bool_)
     return roi, small
 
 
