@@ -6,7 +6,6 @@ roslaunch is still found and ended, and nothing outside the demo is touched.
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import os
 import signal
@@ -194,10 +193,3 @@ def _stops_within(child: Child, seconds: float) -> bool:
     except subprocess.TimeoutExpired:
         return False
     return True
-
-def load_json(path: str) -> Optional[dict]:
-    try:
-        with open(path, encoding="utf-8") as handle:
-            return json.load(handle)
-    except (OSError, ValueError):
-        return None

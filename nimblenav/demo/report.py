@@ -20,6 +20,7 @@ from nimblenav.demo.plan import XY, RobotPlan, _distance, _r
 from nimblenav.io_utils import atomic_write_text
 from nimblenav.mapping.generator import GeneratedMap
 from nimblenav.mapping.map_files import OccupancyMap
+from nimblenav.mission.summary import GoalRecord, MissionSummary
 
 #: Topics and nodes the graph leaves out, as rqt_graph's "hide debug" does; the demo's own
 #: observer node is not part of the stack.
@@ -86,16 +87,16 @@ class Recording:
     collisions: Optional[int] = None
 
 def build_traces(plans: Sequence[RobotPlan], recordings: Mapping[str, Recording],
-                 mission_summary: Optional[Mapping[str, Any]]) -> Dict[str, RobotTrace]:
+                 mission_summary: Optional[MissionSummary]) -> Dict[str, RobotTrace]:
     """The figure's traces: start, goals, plans and driven path per robot, with its result."""
-    per_agent: Dict[str, List[Mapping[str, Any]]] = {}
-    for goal in (mission_summary or {}).get("goals", []):
-        per_agent.setdefault(str(goal.get("agent")), []).append(goal)
+    per_agent: Dict[str, List[GoalRecord]] = {}
+    for goal in mission_summary.goals if mission_summary is not None else ():
+        per_agent.setdefault(str(goal.agent), []).append(goal)
     traces = {}
     for plan in plans:
         rec = recordings.get(plan.name, Recording([], []))
         own = per_agent.get(plan.name, [])
-        ok = sum(1 for g in own if g.get("result") == "SUCCEEDED")
+        ok = sum(1 for g in own if g.succeeded)
         result = f"{ok}/{len(own)} goals" if own else ("0 goals" if mission_summary else "no result")
         traces[plan.name] = RobotTrace(start=(plan.start.x, plan.start.y),
                                        goals=[(g.x, g.y) for g in plan.goals],
@@ -103,21 +104,19 @@ def build_traces(plans: Sequence[RobotPlan], recordings: Mapping[str, Recording]
                                        result=result)
     return traces
 
-def last_attempts(mission_summary: Optional[Mapping[str, Any]]) -> Dict[str, Tuple[str, float, float, str]]:
+def last_attempts(mission_summary: Optional[MissionSummary]) -> Dict[str, Tuple[str, float, float, str]]:
     """Per agent, the goal of its latest attempt: (goal id, x, y, outcome), from the attempt history."""
     latest: Dict[str, Tuple[float, Tuple[str, float, float, str]]] = {}
-    for goal in (mission_summary or {}).get("goals", []):
-        for attempt in goal.get("history") or []:
-            agent, end = attempt.get("agent"), attempt.get("end")
-            when = float(end if end is not None else attempt.get("start") or 0.0)
-            if agent is not None and (agent not in latest or when >= latest[agent][0]):
-                latest[agent] = (when, (str(goal.get("goal")), float(goal.get("x")), float(goal.get("y")),
-                                        str(attempt.get("outcome"))))
+    for goal in mission_summary.goals if mission_summary is not None else ():
+        for attempt in goal.history:
+            when = attempt.end if attempt.end is not None else attempt.start
+            if attempt.agent not in latest or when >= latest[attempt.agent][0]:
+                latest[attempt.agent] = (when, (goal.goal, goal.x, goal.y, str(attempt.outcome)))
     return {agent: info for agent, (_when, info) in latest.items()}
 
 def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: GeneratedMap,
               occ: OccupancyMap, plans: Sequence[RobotPlan], recordings: Mapping[str, Recording],
-              mission_summary: Optional[Mapping[str, Any]], dispatcher_code: Optional[int],
+              mission_summary: Optional[MissionSummary], dispatcher_code: Optional[int],
               problems: Sequence[str], timings: Mapping[str, float], nav: str = "") -> Dict[str, Any]:
     """The run's ``summary.json``: inputs, map, per-robot paths, the dispatcher's summary, verdict.
 
@@ -163,7 +162,7 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: Gener
         "stack": stack_label(nav, opts.sim),
         "robots": robots,
         "dispatcher_exit_code": dispatcher_code,
-        "mission": dict(mission_summary) if mission_summary is not None else None,
+        "mission": mission_summary.to_dict() if mission_summary is not None else None,
         "timings_s": {k: round(float(v), 2) for k, v in timings.items()},
     }
     if "true_m_per_px" in image_info:  # a generated scene: the exact truth is known
@@ -174,40 +173,42 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: Gener
         union = np.logical_or(truth, generated.mask).sum()
         summary["map"]["free_space_iou"] = round(float(np.logical_and(truth, generated.mask).sum() / union), 4) \
             if union else None
-    found = failures(summary, problems)
+    found = failures(mission_summary, problems, dispatcher_code)
     summary["failures"] = found
     summary["succeeded"] = not found
     summary["exit_code"] = EXIT_OK if not found else EXIT_FAILED
     return summary
 
-def failures(summary: Mapping[str, Any], problems: Sequence[str] = ()) -> List[str]:
-    """Every reason the run did not succeed, one plain sentence each (empty when it did)."""
+def failures(mission: Optional[MissionSummary], problems: Sequence[str] = (),
+             dispatcher_code: Optional[int] = None) -> List[str]:
+    """Every reason the run did not succeed, one plain sentence each (empty when it did).
+
+    ``problems`` are what the demo saw itself; ``mission`` the dispatcher's summary, if it wrote one.
+    """
     out = list(problems)
-    mission = summary.get("mission")
     if mission is None:
         if not out:
             out.append("the goal dispatcher wrote no mission summary")
         return out
-    if mission.get("refused"):
-        out.append("the dispatcher refused the mission: " + "; ".join(mission.get("problems") or []))
+    if mission.refused:
+        out.append("the dispatcher refused the mission: " + "; ".join(mission.problems))
         return out
-    for goal in mission.get("goals", []):
-        if goal.get("result") != "SUCCEEDED":
-            text = f": {goal['text']}" if goal.get("text") else ""
-            who = (f"for {goal['agent']} after {goal.get('attempts')} attempt(s)" if goal.get("agent")
-                   else "before any robot tried it")
-            out.append(f"goal {goal.get('goal')} ({goal.get('x')}, {goal.get('y')}) {goal.get('result')} {who}{text}")
-    for name in mission.get("dropped_agents") or []:
-        reason = (mission.get("agents") or {}).get(name, {}).get("reason") or "lost"
-        out.append(f"{name} was dropped from the mission: {reason}")
-    if mission.get("stopped_reason"):
-        out.append(f"the mission was stopped: {mission['stopped_reason']}")
-    if not mission.get("succeeded") and len(out) == len(problems):
+    for goal in mission.goals:
+        if not goal.succeeded:
+            text = f": {goal.text}" if goal.text else ""
+            who = f"for {goal.agent} after {goal.attempts} attempt(s)" if goal.agent else "before any robot tried it"
+            out.append(f"goal {goal.goal} ({goal.x}, {goal.y}) {goal.result} {who}{text}")
+    for name in mission.dropped_agents:
+        agent = mission.agents.get(name)
+        out.append(f"{name} was dropped from the mission: {(agent.reason if agent else None) or 'lost'}")
+    if mission.stopped_reason:
+        out.append(f"the mission was stopped: {mission.stopped_reason}")
+    if not mission.succeeded and len(out) == len(problems):
         out.append("the dispatcher reports the mission as failed")
-    code = summary.get("dispatcher_exit_code")
-    if code not in (None, 0) and not out:
-        out.append(f"the goal dispatcher exited with code {code}")
+    if dispatcher_code not in (None, 0) and not out:
+        out.append(f"the goal dispatcher exited with code {dispatcher_code}")
     return out
+
 
 def crop_to_known(occ: OccupancyMap, margin_m: float = 0.5) -> OccupancyMap:
     """The part of the map that is not unknown, plus ``margin_m``, with its origin moved to match.

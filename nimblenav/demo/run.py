@@ -51,10 +51,11 @@ from nimblenav.demo.options import (
     parse_options,
 )
 from nimblenav.demo.prepare import Prepared, prepare
-from nimblenav.demo.processes import Child, Launch, StackError, free_port, load_json, run_dispatcher, wait_until
+from nimblenav.demo.processes import Child, Launch, StackError, free_port, run_dispatcher, wait_until
 from nimblenav.demo.report import build_traces, headline, stack_label, summarise, write_outputs
 from nimblenav.fleet.expand import ExpandedFleet, write_fleet
 from nimblenav.io_utils import atomic_write_text
+from nimblenav.mission.summary import MissionSummary, SummaryError, load_summary
 
 LOG = logging.getLogger("nimblenav.demo")
 STEPS = 8
@@ -83,6 +84,17 @@ def demo_launch_xml(fleet: ExpandedFleet, opts: DemoOptions) -> str:
     return '<?xml version="1.0"?>\n' + pretty.split("\n", 1)[1]
 
 
+def read_mission_summary(path: str) -> Optional[MissionSummary]:
+    """The dispatcher's summary file, or None where it wrote none (a bad one is a warning, and None)."""
+    try:
+        return load_summary(path)
+    except FileNotFoundError:
+        return None
+    except (OSError, SummaryError) as exc:
+        LOG.warning("   the dispatcher's summary %s cannot be read: %s", path, exc)
+        return None
+
+
 class StackRun:
     """Steps 4-8: the stack started on the prepared map and plan, the mission run, the results written.
 
@@ -103,7 +115,7 @@ class StackRun:
         self.recorder: Any = None  # nimblenav.ros.demo_observer.Recorder, once the node is up
         self.problems: List[str] = []
         self.dispatcher_code: Optional[int] = None
-        self.mission_summary: Optional[Dict[str, Any]] = None
+        self.mission_summary: Optional[MissionSummary] = None
 
     @property
     def summary_path(self) -> str:
@@ -180,14 +192,14 @@ class StackRun:
             self.problems.append("the stack died during the mission: " + reason.splitlines()[0])
         if self.screen is not None:
             self.screen.save(os.path.join(self.opts.out, RVIZ_PNG))
-        self.mission_summary = load_json(self.summary_path)
+        self.mission_summary = read_mission_summary(self.summary_path)
 
     def interrupted(self) -> None:
         """Ctrl-C or SIGTERM: the dispatcher first (it cancels its goals and writes its summary)."""
         self.problems.append("interrupted (Ctrl-C or SIGTERM)")
         for child in self.children:
             child.stop(15.0)
-        self.mission_summary = load_json(self.summary_path) if self.children else None
+        self.mission_summary = read_mission_summary(self.summary_path) if self.children else None
 
     def stop(self) -> Dict[str, Any]:
         """Step 8 begins: the node, roslaunch, the master and Xvfb stopped; what was recorded."""

@@ -23,12 +23,22 @@ from nimblenav.mission.model import (
     loads_mission,
     parse_mission,
 )
-from nimblenav.mission.summary import summary_lines, write_summary
+from nimblenav.mission.summary import (
+    AgentRecord,
+    AttemptRecord,
+    GoalRecord,
+    MissionSummary,
+    SummaryError,
+    load_summary,
+    summary_lines,
+    write_summary,
+)
 from nimblenav.mission.tracker import GoalState, GoalTracker, Outcome, outcome_from_status
 
 __all__ = [
     "AgentStatus", "CancelGoal", "GoalSpec", "GoalState", "GoalTracker", "MapCheck", "Mission",
     "MissionError", "MissionScheduler", "Outcome", "SchedulerConfig", "SendGoal", "bounds_check",
     "grid_check", "hungarian_assign", "load_mission", "loads_mission", "outcome_from_status",
-    "parse_mission", "summary_lines", "write_summary",
+    "parse_mission", "summary_lines", "write_summary", "AgentRecord", "AttemptRecord", "GoalRecord",
+    "MissionSummary", "SummaryError", "load_summary",
 ]

@@ -21,6 +21,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from nimblenav.mission.model import GoalSpec, Mission
+from nimblenav.mission.summary import AgentRecord, MissionSummary
 from nimblenav.mission.tracker import GoalState, GoalTracker, Outcome
 
 _LOG = logging.getLogger(__name__)
@@ -191,19 +192,14 @@ class MissionScheduler:
                 "agents": {n: {"status": a.status.value, "goal": a.goal_id, "succeeded": a.succeeded}
                            for n, a in self.agents.items()}}
 
-    def summary(self) -> Dict[str, Any]:
+    def summary(self) -> MissionSummary:
         """The mission summary: one record per goal (agent, result, attempts, time, path length)."""
-        goals = [t.record() for t in self.trackers.values()]
-        return {"mission": self.mission.name, "source": self.mission.source,
-                "succeeded": self.succeeded, "stopped_reason": self.stopped_reason,
-                "goals_total": len(goals),
-                "goals_succeeded": sum(1 for g in goals if g["state"] == GoalState.SUCCEEDED.value),
-                "goals_failed": sum(1 for g in goals if g["state"] == GoalState.FAILED.value),
-                "wall_s": self._elapsed(), "plan_calls": self.plan_calls,
-                "agents": {n: {"status": a.status.value, "goals_succeeded": a.succeeded,
-                               "reason": a.reason} for n, a in self.agents.items()},
-                "dropped_agents": [n for n, a in self.agents.items() if a.status is AgentStatus.DEAD],
-                "goals": goals}
+        return MissionSummary(
+            mission=self.mission.name, source=self.mission.source, succeeded=self.succeeded,
+            stopped_reason=self.stopped_reason, wall_s=self._elapsed(), plan_calls=self.plan_calls,
+            goals=tuple(t.record() for t in self.trackers.values()),
+            agents={n: AgentRecord(a.status.value, a.succeeded, a.reason) for n, a in self.agents.items()},
+            dropped_agents=tuple(n for n, a in self.agents.items() if a.status is AgentStatus.DEAD))
 
     # ----------------------------------------------------------------------------- inputs
     def on_result(self, agent: str, token: int, outcome: Outcome, text: str = "") -> bool:

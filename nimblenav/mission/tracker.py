@@ -12,9 +12,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Dict, Iterable, List, Optional, Set
+from typing import Iterable, List, Optional, Set
 
 from nimblenav.mission.model import GoalSpec
+from nimblenav.mission.summary import AttemptRecord, GoalRecord
 
 
 class GoalState(str, Enum):
@@ -72,11 +73,11 @@ class Attempt:
     traveled_m: float = 0.0
     last_xy: Optional[tuple] = None
 
-    def as_dict(self) -> Dict[str, Any]:
-        """A JSON-ready record of this attempt."""
-        return {"number": self.number, "agent": self.agent, "start": self.start, "end": self.end,
-                "outcome": self.outcome.value if self.outcome else None, "text": self.text,
-                "planned_m": _round(self.planned_m), "traveled_m": _round(self.traveled_m)}
+    def record(self) -> AttemptRecord:
+        """This attempt's record in the mission summary."""
+        return AttemptRecord(number=self.number, agent=self.agent, start=self.start, end=self.end,
+                             outcome=self.outcome.value if self.outcome else None, text=self.text,
+                             planned_m=_round(self.planned_m), traveled_m=_round(self.traveled_m))
 
 
 def _round(value: Optional[float]) -> Optional[float]:
@@ -220,7 +221,7 @@ class GoalTracker:
             self.fail(now, Outcome.CANCELLED, "mission stopped")
         return attempt
 
-    def record(self) -> Dict[str, Any]:
+    def record(self) -> GoalRecord:
         """The goal's line of the mission summary: agent, result, attempts, time, path length."""
         last = self.attempts[-1] if self.attempts else None
         first_start = self.attempts[0].start if self.attempts else None
@@ -229,12 +230,9 @@ class GoalTracker:
             time_s = round(self.finished_at - first_start, 3)
         result = (self.state.value if self.state is GoalState.SUCCEEDED
                   else (self.final_outcome.value if self.final_outcome else self.state.value))
-        return {
-            "goal": self.goal_id, "x": self.spec.x, "y": self.spec.y, "yaw": self.spec.yaw,
-            "agent": last.agent if last else None, "result": result, "state": self.state.value,
-            "attempts": len(self.attempts),
-            "time_s": time_s,
-            "planned_path_m": _round(last.planned_m) if last else None,
-            "traveled_m": _round(sum(a.traveled_m for a in self.attempts)),
-            "text": self.final_text, "history": [a.as_dict() for a in self.attempts],
-        }
+        return GoalRecord(goal=self.goal_id, x=self.spec.x, y=self.spec.y, yaw=self.spec.yaw,
+                          agent=last.agent if last else None, result=result, state=self.state.value,
+                          attempts=len(self.attempts), time_s=time_s,
+                          planned_path_m=_round(last.planned_m) if last else None,
+                          traveled_m=_round(sum(a.traveled_m for a in self.attempts)),
+                          text=self.final_text, history=tuple(a.record() for a in self.attempts))

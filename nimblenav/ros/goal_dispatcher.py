@@ -74,6 +74,7 @@ from nimblenav.mission import (
     Mission,
     MissionError,
     MissionScheduler,
+    MissionSummary,
     Outcome,
     SchedulerConfig,
     SendGoal,
@@ -435,10 +436,10 @@ class GoalDispatcher:
         """Log, publish and write the summary."""
         summary = self.scheduler.summary()
         for line in summary_lines(summary):
-            (rospy.loginfo if summary["succeeded"] else rospy.logwarn)(line)
+            (rospy.loginfo if summary.succeeded else rospy.logwarn)(line)
         if not rospy.is_shutdown():
             self._publish_snapshot()
-            self.summary_pub.publish(String(data=json.dumps(summary)))
+            self.summary_pub.publish(String(data=json.dumps(summary.to_dict())))
         if self.cfg.summary_file:
             try:
                 write_summary(summary, self.cfg.summary_file)
@@ -493,10 +494,9 @@ def read_mission(cfg: DispatcherConfig) -> Mission:
 def refuse(cfg: DispatcherConfig, error: MissionError) -> None:
     """Report a refused mission: log each problem, publish and write a summary saying so."""
     rospy.logerr("%s", error)
-    summary = {"mission": None, "source": error.source, "refused": True, "succeeded": False,
-               "problems": error.problems, "goals_total": 0, "goals_succeeded": 0, "goals": []}
+    summary = MissionSummary.refusal(error.source, list(error.problems))
     pub = rospy.Publisher("~summary", String, queue_size=1, latch=True)
-    pub.publish(String(data=json.dumps(summary)))
+    pub.publish(String(data=json.dumps(summary.to_dict())))
     if cfg.summary_file:
         try:
             write_summary(summary, cfg.summary_file)

@@ -12,6 +12,7 @@ from nimblenav.demo.prepare import prepare
 from nimblenav.fleet import Robot
 from nimblenav.fleet.robot import Pose2D
 from nimblenav.mapping.map_files import FREE, OccupancyMap
+from nimblenav.mission.summary import MissionSummary
 
 
 @pytest.fixture(scope="session")
@@ -38,9 +39,10 @@ def room() -> OccupancyMap:
 
 
 @pytest.fixture
-def mission_summary() -> Callable[..., Dict[str, Any]]:
-    """A dispatcher summary with one goal per entry of ``results`` ({goal id: result})."""
-    def make(results: Dict[str, str], **extra: Any) -> Dict[str, Any]:
+def mission_summary() -> Callable[..., MissionSummary]:
+    """A dispatcher summary with one goal per entry of ``results`` ({goal id: result}), read back
+    from its JSON form as the demo reads the dispatcher's file."""
+    def make(results: Dict[str, str], **extra: Any) -> MissionSummary:
         goals = [{"goal": g, "agent": g.split("_g")[0], "result": r, "attempts": 1 if r == "SUCCEEDED" else 2,
                   "x": 1.0, "y": 2.0, "text": "" if r == "SUCCEEDED" else "Failed to find a valid plan."}
                  for g, r in results.items()]
@@ -49,5 +51,5 @@ def mission_summary() -> Callable[..., Dict[str, Any]]:
                    "goals_succeeded": ok, "wall_s": 12.5, "dropped_agents": [], "stopped_reason": None,
                    "agents": {}, "goals": goals}
         summary.update(extra)
-        return summary
+        return MissionSummary.from_dict(summary)
     return make

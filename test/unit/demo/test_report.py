@@ -1,6 +1,7 @@
 """The report: verdicts, failures named, traces, the cropped figure, the ROS graph."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -22,6 +23,7 @@ from nimblenav.demo.report import (
     write_outputs,
 )
 from nimblenav.mapping.map_files import FREE, OccupancyMap
+from nimblenav.mission.summary import MissionSummary
 
 
 def _summarise(built, mission, problems=(), code=0, recordings=None):
@@ -59,21 +61,21 @@ def test_a_failed_goal_is_named_with_its_reason(built, mission_summary):
 
 
 def test_orchestrator_problems_and_missing_summary_fail(mission_summary):
-    base = {"mission": None, "dispatcher_exit_code": None}
-    assert failures(base) == ["the goal dispatcher wrote no mission summary"]
-    assert failures(base, ["no /map within 90 s"]) == ["no /map within 90 s"]
-    refused = dict(base, mission={"refused": True, "problems": ["pool[0]: x is missing"]})
+    assert failures(None) == ["the goal dispatcher wrote no mission summary"]
+    assert failures(None, ["no /map within 90 s"]) == ["no /map within 90 s"]
+    refused = MissionSummary.refusal("m.yaml", ["pool[0]: x is missing"])
     assert "pool[0]: x is missing" in failures(refused)[0]
-    dropped = dict(base, mission=mission_summary({"turtle_0_g0": "SUCCEEDED"}, succeeded=False,
-                                                  dropped_agents=["turtle_1"],
-                                                  agents={"turtle_1": {"reason": "move_base silent"}}))
+    dropped = mission_summary({"turtle_0_g0": "SUCCEEDED"}, succeeded=False, dropped_agents=["turtle_1"],
+                              agents={"turtle_1": {"status": "DEAD", "reason": "move_base silent"}})
     assert failures(dropped) == ["turtle_1 was dropped from the mission: move_base silent"]
     unsent = mission_summary({"turtle_0_g0": "CANCELLED"})
-    unsent["goals"][0].update(agent=None, attempts=0, text="mission stopped")
-    assert failures(dict(base, mission=unsent)) == [
-        "goal turtle_0_g0 (1.0, 2.0) CANCELLED before any robot tried it: mission stopped"]
-    vague = dict(base, mission=mission_summary({"turtle_0_g0": "SUCCEEDED"}, succeeded=False))
+    unsent = dataclasses.replace(unsent, goals=(dataclasses.replace(unsent.goals[0], agent=None, attempts=0,
+                                                                     text="mission stopped"),))
+    assert failures(unsent) == ["goal turtle_0_g0 (1.0, 2.0) CANCELLED before any robot tried it: mission stopped"]
+    vague = mission_summary({"turtle_0_g0": "SUCCEEDED"}, succeeded=False)
     assert failures(vague) == ["the dispatcher reports the mission as failed"]
+    assert failures(mission_summary({"turtle_0_g0": "SUCCEEDED"}), dispatcher_code=3) == [
+        "the goal dispatcher exited with code 3"]
 
 
 def test_traces_carry_each_robots_result(demo_plans, mission_summary):
@@ -136,14 +138,14 @@ def test_graph_dot_is_rqt_graphs_nodes_topics_view():
 
 
 def test_last_attempt_follows_reassigned_goals():
-    mission = {"goals": [
+    mission = MissionSummary.from_dict({"mission": "demo", "succeeded": False, "goals": [
         {"goal": "turtle_0_g0", "x": 1.0, "y": 2.0, "history": [
-            {"agent": "turtle_0", "start": 0.0, "end": 70.0, "outcome": "ABORTED"},
-            {"agent": "turtle_1", "start": 70.0, "end": 90.0, "outcome": "SUCCEEDED"}]},
+            {"number": 1, "agent": "turtle_0", "start": 0.0, "end": 70.0, "outcome": "ABORTED"},
+            {"number": 2, "agent": "turtle_1", "start": 70.0, "end": 90.0, "outcome": "SUCCEEDED"}]},
         {"goal": "turtle_1_g0", "x": 3.0, "y": 0.5, "history": [
-            {"agent": "turtle_1", "start": 0.0, "end": 20.0, "outcome": "SUCCEEDED"}]},
+            {"number": 1, "agent": "turtle_1", "start": 0.0, "end": 20.0, "outcome": "SUCCEEDED"}]},
         {"goal": "turtle_0_g1", "x": -1.0, "y": 0.0, "history": [
-            {"agent": "turtle_0", "start": 70.0, "end": None, "outcome": "LOST"}]}]}
+            {"number": 1, "agent": "turtle_0", "start": 70.0, "end": None, "outcome": "LOST"}]}]})
     last = last_attempts(mission)
     assert last["turtle_1"] == ("turtle_0_g0", 1.0, 2.0, "SUCCEEDED")
     assert last["turtle_0"] == ("turtle_0_g1", -1.0, 0.0, "LOST")

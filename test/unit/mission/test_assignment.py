@@ -73,11 +73,11 @@ def test_per_agent_waypoints_are_visited_in_order(fakes):
     assert [g for a, g in world.sent if a == "r0"] == ["a", "b"]
     assert world.sent.count(("r1", "c")) == 1
     summary = sched.summary()
-    rec = {g["goal"]: g for g in summary["goals"]}
-    assert rec["b"]["agent"] == "r0" and rec["b"]["result"] == "SUCCEEDED" and rec["b"]["attempts"] == 1
-    assert rec["c"]["planned_path_m"] == pytest.approx(3.0)
-    assert rec["c"]["traveled_m"] == pytest.approx(3.0, abs=0.3)  # measured from the first feedback
-    assert rec["c"]["time_s"] == pytest.approx(3.0, abs=0.3)
+    rec = {g.goal: g for g in summary.goals}
+    assert rec["b"].agent == "r0" and rec["b"].result == "SUCCEEDED" and rec["b"].attempts == 1
+    assert rec["c"].planned_path_m == pytest.approx(3.0)
+    assert rec["c"].traveled_m == pytest.approx(3.0, abs=0.3)  # measured from the first feedback
+    assert rec["c"].time_s == pytest.approx(3.0, abs=0.3)
 
 
 def test_pool_is_shared_each_goal_once_and_first_assignment_is_optimal(fakes):
@@ -116,10 +116,10 @@ def test_goal_aborted_everywhere_fails_with_reason_and_the_rest_completes(fakes)
                                else "succeed", blocked=("wall",))
     fakes.run(sched, world, clock)
     assert sched.done and not sched.succeeded
-    rec = {g["goal"]: g for g in sched.summary()["goals"]}
-    assert rec["wall"]["result"] == "ABORTED" and "valid plan" in rec["wall"]["text"]
-    assert rec["wall"]["attempts"] == 1
-    assert all(rec[f"g{i}"]["result"] == "SUCCEEDED" for i in range(4))
+    rec = {g.goal: g for g in sched.summary().goals}
+    assert rec["wall"].result == "ABORTED" and "valid plan" in rec["wall"].text
+    assert rec["wall"].attempts == 1
+    assert all(rec[f"g{i}"].result == "SUCCEEDED" for i in range(4))
     # The unplannable goal is taken only when no plannable one is left for that agent.
     wall_send = world.sent.index(next(s for s in world.sent if s[1] == "wall"))
     assert wall_send >= 3
@@ -183,9 +183,9 @@ def test_agent_lost_mid_goal_is_dropped_and_its_goals_reassigned(fakes):
     fakes.run(sched, world, clock, on_tick=kill)
     assert sched.succeeded
     summary = sched.summary()
-    assert summary["dropped_agents"] == ["r0"]
-    rec = {g["goal"]: g for g in summary["goals"]}
-    assert rec["a0"]["agent"] == "r1" and rec["a1"]["agent"] == "r1"
+    assert summary.dropped_agents == ("r0",)
+    rec = {g.goal: g for g in summary.goals}
+    assert rec["a0"].agent == "r1" and rec["a1"].agent == "r1"
     assert sched.trackers["a0"].attempts[0].outcome is Outcome.AGENT_LOST
 
 
@@ -196,9 +196,9 @@ def test_lost_agent_without_reassignment_fails_its_waypoints(fakes):
     world.handle(sched.step())
     world.kill(sched, "r0")
     fakes.run(sched, world, clock)
-    rec = {g["goal"]: g for g in sched.summary()["goals"]}
-    assert rec["a0"]["state"] == "FAILED" and rec["a0"]["result"] == "AGENT_LOST"
-    assert rec["b0"]["result"] == "SUCCEEDED"
+    rec = {g.goal: g for g in sched.summary().goals}
+    assert rec["a0"].state == "FAILED" and rec["a0"].result == "AGENT_LOST"
+    assert rec["b0"].result == "SUCCEEDED"
 
 
 def test_all_agents_lost_ends_the_mission_failed(fakes):
@@ -244,7 +244,7 @@ def test_stop_cancels_every_active_goal(fakes):
     world.handle(sched.step())
     cancels = sched.stop("shutdown")
     assert sorted(c.agent for c in cancels) == ["r0", "r1"]
-    assert sched.done and not sched.succeeded and sched.summary()["stopped_reason"] == "shutdown"
+    assert sched.done and not sched.succeeded and sched.summary().stopped_reason == "shutdown"
     assert all(t.final_outcome is Outcome.CANCELLED for t in sched.trackers.values())
     assert sched.step() == []
 

@@ -6,7 +6,16 @@ import json
 
 import pytest
 
-from nimblenav.mission import MissionScheduler, Outcome, parse_mission, summary_lines, write_summary
+from nimblenav.mission import (
+    MissionScheduler,
+    MissionSummary,
+    Outcome,
+    SummaryError,
+    load_summary,
+    parse_mission,
+    summary_lines,
+    write_summary,
+)
 
 
 @pytest.fixture
@@ -49,3 +58,27 @@ def test_bad_extension_and_log_lines(tmp_path, summary):
     lines = summary_lines(summary)
     assert lines[0].startswith("mission s: FAILED 1/2 goals")
     assert "bad: ABORTED by r" in lines[2] and "(no plan)" in lines[2]
+
+
+def test_typed_summary_round_trips_through_its_json_form(summary, tmp_path):
+    assert isinstance(summary, MissionSummary)
+    path = tmp_path / "s.json"
+    write_summary(summary, str(path))
+    back = load_summary(str(path))
+    assert back == summary
+    assert back.goals_total == 2 and back.goals_succeeded == 1 and back.goals[0].history[0].agent == "r"
+    refusal = MissionSummary.refusal("m.yaml", ["pool[0]: x is missing"])
+    assert MissionSummary.from_dict(json.loads(json.dumps(refusal.to_dict()))) == refusal
+
+
+@pytest.mark.parametrize(("doc", "message"), [
+    ([], "must be a JSON object"),
+    ({"mission": "m"}, "succeeded is missing"),
+    ({"mission": "m", "succeeded": "yes"}, "succeeded must be bool, got 'yes'"),
+    ({"mission": "m", "succeeded": True, "goals": [{"goal": "g", "x": "1", "y": 0}]}, "goal 'g': x must be float"),
+    ({"mission": "m", "succeeded": True, "goals": [{"goal": "g", "x": 1, "y": 0, "history": [{"agent": "a"}]}]},
+     "attempt #0: number is missing"),
+])
+def test_a_bad_summary_names_the_field(doc, message):
+    with pytest.raises(SummaryError, match=message):
+        MissionSummary.from_dict(doc)

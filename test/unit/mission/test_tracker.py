@@ -38,7 +38,7 @@ def test_retry_policy_same_agent_then_others_then_fail():
     t.start("b", 12.0)
     assert t.finish(Outcome.ABORTED, "z", 13.0, live) is GoalState.FAILED  # c is beyond max_agents
     rec = t.record()
-    assert rec["result"] == "ABORTED" and rec["text"] == "z" and rec["attempts"] == 4 and rec["time_s"] == 13.0
+    assert rec.result == "ABORTED" and rec.text == "z" and rec.attempts == 4 and rec.time_s == 13.0
 
 
 def test_agent_lost_does_not_count_as_a_try():
@@ -55,7 +55,7 @@ def test_feedback_accumulates_travelled_distance_and_ignores_nan():
         t.feedback(x, y)
     assert t.current.traveled_m == pytest.approx(6.0)
     t.finish(Outcome.SUCCEEDED, "Goal reached.", 4.0, ["a"])
-    assert t.state is GoalState.SUCCEEDED and t.record()["traveled_m"] == 6.0
+    assert t.state is GoalState.SUCCEEDED and t.record().traveled_m == 6.0
     with pytest.raises(ValueError):
         t.start("a", 5.0)
 
