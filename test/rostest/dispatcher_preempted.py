@@ -13,6 +13,8 @@ from dispatcher_common import goals_by_id, read_summary, start_dispatcher
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 from std_msgs.msg import Int32
 
+from nimblenav.ros.msg_conv import pose_stamped
+
 MISSION = {"name": "preempted", "goal_timeout_s": 40.0,
            "waypoints": {"turtle_0": [{"id": "far", "x": 3.0, "y": 0.0}]}}
 
@@ -32,11 +34,7 @@ class Preempted(unittest.TestCase):
         rospy.sleep(1.0)
         operator = actionlib.SimpleActionClient("/turtle_0/move_base", MoveBaseAction)
         self.assertTrue(operator.wait_for_server(rospy.Duration(10.0)))
-        goal = MoveBaseGoal()
-        goal.target_pose.header.frame_id = "map"
-        goal.target_pose.header.stamp = rospy.Time.now()
-        goal.target_pose.pose.position.y = 0.5
-        goal.target_pose.pose.orientation.w = 1.0
+        goal = MoveBaseGoal(target_pose=pose_stamped((0.0, 0.5, 0.0), "map", rospy.Time.now()))
         operator.send_goal(goal)
         self.assertTrue(operator.wait_for_result(rospy.Duration(20.0)))
         self.assertEqual(operator.get_state(), GoalStatus.SUCCEEDED)

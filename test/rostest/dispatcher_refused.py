@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import unittest
 
+import numpy as np
 import rospy
 import rostest
 from dispatcher_common import run_dispatcher
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid
 from std_msgs.msg import Int32
+
+from nimblenav.ros.msg_conv import grid_to_msg
 
 BAD = """
 name: bad
@@ -27,12 +30,7 @@ GOOD = {"name": "good", "waypoints": {"turtle_0": [{"id": "a", "x": 1.5, "y": 1.
 
 
 def map_msg() -> OccupancyGrid:
-    msg = OccupancyGrid()
-    msg.header.frame_id = "map"
-    msg.info.resolution, msg.info.width, msg.info.height = 0.1, 100, 100
-    msg.info.origin.orientation.w = 1.0
-    msg.data = [0] * (100 * 100)
-    return msg
+    return grid_to_msg(np.zeros((100, 100), np.int8), 0.1, (0.0, 0.0), "map", rospy.Time())
 
 
 class Refused(unittest.TestCase):

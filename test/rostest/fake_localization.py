@@ -20,6 +20,7 @@ from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped, TransformSta
 from nav_msgs.msg import Odometry
 
 from nimblenav.localization import invert, pose_2d, transform, transform_2d
+from nimblenav.ros.msg_conv import set_pose2d, yaw_to_quaternion
 
 # Ground truth G and odometry odom_T_base per robot (x, y, yaw).
 TRUTH = {"turtle_0": (2.0, 1.0, 0.5), "turtle_1": (-1.0, 3.0, -2.0)}
@@ -66,13 +67,11 @@ class FakeLocalizationCheck(unittest.TestCase):
                 t.header.stamp, t.header.frame_id, t.child_frame_id = stamp, f"{ns}/odom", f"{ns}/base_footprint"
                 x, y, yaw = ODOM[ns]
                 t.transform.translation.x, t.transform.translation.y = x, y
-                t.transform.rotation.z, t.transform.rotation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+                t.transform.rotation = yaw_to_quaternion(yaw)
                 cls.broadcaster.sendTransform(t)
                 gt = Odometry()
                 gt.header.stamp, gt.header.frame_id = stamp, "/a/leading/slash/is/ignored"
-                x, y, yaw = truth
-                gt.pose.pose.position.x, gt.pose.pose.position.y = x, y
-                gt.pose.pose.orientation.z, gt.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+                set_pose2d(gt.pose.pose, *truth)
                 cls.published[ns].add(stamp)
                 cls.gt_pubs[ns].publish(gt)
             rospy.sleep(0.05)
@@ -124,8 +123,7 @@ class FakeLocalizationCheck(unittest.TestCase):
         P = (4.0, -2.0, 2.5)
         msg = PoseWithCovarianceStamped()
         msg.header.frame_id, msg.header.stamp = "map", rospy.Time.now()
-        msg.pose.pose.position.x, msg.pose.pose.position.y = P[0], P[1]
-        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(P[2] / 2), math.cos(P[2] / 2)
+        set_pose2d(msg.pose.pose, *P)
         pub.publish(msg)
         deadline = rospy.Time.now() + rospy.Duration(5.0)
         got = None

@@ -27,6 +27,8 @@ from move_base_msgs.msg import MoveBaseAction, MoveBaseFeedback
 from nav_msgs.srv import GetPlan, GetPlanResponse
 from std_msgs.msg import Int32
 
+from nimblenav.ros.msg_conv import pose_stamped
+
 NO_PLAN = "Failed to find a valid plan. Even after executing recovery behaviors."
 
 
@@ -57,11 +59,7 @@ class FakeMoveBase:
         return any(math.hypot(x - ox, y - oy) <= r for ox, oy, r in self.obstacles)
 
     def pose(self) -> PoseStamped:
-        msg = PoseStamped()
-        msg.header.frame_id, msg.header.stamp = self.frame, rospy.Time.now()
-        msg.pose.position.x, msg.pose.position.y = self.x, self.y
-        msg.pose.orientation.w = 1.0
-        return msg
+        return pose_stamped((self.x, self.y, 0.0), self.frame, rospy.Time.now())
 
     def publish_pose(self) -> None:
         self.pose_pub.publish(self.pose())
@@ -76,12 +74,8 @@ class FakeMoveBase:
             sx, sy = req.start.pose.position.x, req.start.pose.position.y
         steps = max(1, int(math.hypot(gx - sx, gy - sy) / 0.1))
         for i in range(steps + 1):
-            p = PoseStamped()
-            p.header.frame_id = self.frame
-            p.pose.position.x = sx + (gx - sx) * i / steps
-            p.pose.position.y = sy + (gy - sy) * i / steps
-            p.pose.orientation.w = 1.0
-            resp.plan.poses.append(p)
+            resp.plan.poses.append(pose_stamped((sx + (gx - sx) * i / steps, sy + (gy - sy) * i / steps, 0.0),
+                                                self.frame, rospy.Time()))
         resp.plan.header.frame_id = self.frame
         return resp
 

@@ -18,20 +18,18 @@ import rospy
 import rostest
 from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import CompressedImage, Image
-from std_msgs.msg import String
+from std_msgs.msg import Header, String
 
 from nimblenav.mapping.map_files import FREE, OCCUPIED, read_map
+from nimblenav.ros.msg_conv import grid_from_msg, image_to_msg
 from nimblenav.scenes.arena import make_arena_scene
 
 CAMERA = "/uav/camera/image"
 
 
-def image_msg(bgr: np.ndarray, encoding: str = "bgr8") -> Image:
-    msg = Image(height=bgr.shape[0], width=bgr.shape[1], encoding=encoding, is_bigendian=0,
-                step=bgr.shape[1] * 3)
-    msg.header.stamp = rospy.Time.now()
-    msg.data = bgr.tobytes()
-    return msg
+def image_msg(bgr: np.ndarray) -> Image:
+    """A bgr8 camera frame stamped now."""
+    return image_to_msg(bgr, Header(stamp=rospy.Time.now()))
 
 
 def map_server_command(yaml_path: str) -> List[str]:
@@ -95,7 +93,7 @@ class MapGeneratorCheck(unittest.TestCase):
         self.assertAlmostEqual(msg.info.resolution, occ.resolution, places=6)
         self.assertAlmostEqual(msg.info.origin.position.x, occ.origin[0], places=5)
         self.assertAlmostEqual(msg.info.origin.position.y, occ.origin[1], places=5)
-        np.testing.assert_array_equal(np.array(msg.data, np.int8).reshape(occ.height, occ.width), occ.data)
+        np.testing.assert_array_equal(grid_from_msg(msg), occ.data)
 
     def test_a_bad_frame_then_scene_frame_then_served_by_map_server(self) -> None:
         self.assertGreater(self.raw.get_num_connections(), 0, "map_generator never subscribed")
@@ -122,7 +120,7 @@ class MapGeneratorCheck(unittest.TestCase):
         self.assert_grid_is_file(msg, yaml_path)
         # The arena floor's area in cells, to within 10 %.
         truth_cells = scene.free.sum() * (scene.metres_per_pixel / 0.05) ** 2
-        free_cells = int(np.count_nonzero(np.array(msg.data, np.int8) == FREE))
+        free_cells = int(np.count_nonzero(grid_from_msg(msg) == FREE))
         self.assertLess(abs(free_cells - truth_cells), 0.1 * truth_cells)
 
         server = subprocess.Popen(map_server_command(yaml_path))
@@ -157,7 +155,7 @@ class MapGeneratorCheck(unittest.TestCase):
         room = read_map(rospy.get_param("~room_yaml"))
         self.assertEqual((msg.info.width, msg.info.height), (384, 384))
         self.assertAlmostEqual(msg.info.origin.position.x, 0.0)
-        grid = np.array(msg.data, np.int8).reshape(384, 384)
+        grid = grid_from_msg(msg)
         row0, col0 = (384 - room.height) // 2, (384 - room.width) // 2
         # The room picture at 0.05 m/px lands cell for cell in the canvas centre; method "mask"
         # reads every pixel brighter than 127 (map_saver's free 254 and unknown 205) as free.

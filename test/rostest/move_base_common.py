@@ -11,6 +11,7 @@ from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 from nav_msgs.msg import Odometry
 from std_msgs.msg import UInt32
 
+from nimblenav.ros.msg_conv import pose_stamped
 from nimblenav.ros.msg_conv import quaternion_to_yaw as yaw_of
 
 STATE_NAMES = {v: k for k, v in vars(GoalStatus).items() if k.isupper() and isinstance(v, int)}
@@ -18,13 +19,10 @@ STATE_NAMES = {v: k for k, v in vars(GoalStatus).items() if k.isupper() and isin
 
 def make_goal(x: float, y: float, yaw: float = 0.0, frame: str = "map",
               quaternion: Optional[Tuple[float, float, float, float]] = None) -> MoveBaseGoal:
-    goal = MoveBaseGoal()
-    goal.target_pose.header.frame_id = frame
-    goal.target_pose.header.stamp = rospy.Time.now()
-    goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = x, y
-    q = quaternion if quaternion is not None else (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
-    o = goal.target_pose.pose.orientation
-    o.x, o.y, o.z, o.w = q
+    goal = MoveBaseGoal(target_pose=pose_stamped((x, y, yaw), frame, rospy.Time.now()))
+    if quaternion is not None:  # as given, even when it is not a unit quaternion
+        o = goal.target_pose.pose.orientation
+        o.x, o.y, o.z, o.w = quaternion
     return goal
 
 

@@ -23,6 +23,7 @@ from std_srvs.srv import Empty
 
 from nimblenav.localization import pose_2d, transform
 from nimblenav.ros.msg_conv import quaternion_to_yaw as yaw_of
+from nimblenav.ros.msg_conv import set_pose2d
 
 R = 0.105  # Burger radius
 SCAN_X = -0.032
@@ -169,8 +170,7 @@ class SimulatorCheck(unittest.TestCase):
         msg = PoseWithCovarianceStamped()
         msg.header.frame_id = "map"
         msg.header.stamp = rospy.Time.now()
-        msg.pose.pose.position.x, msg.pose.pose.position.y = 3.0, 1.0
-        msg.pose.pose.orientation.z, msg.pose.pose.orientation.w = math.sin(0.5), math.cos(0.5)
+        set_pose2d(msg.pose.pose, 3.0, 1.0, 1.0)
         self.initial.publish(msg)
         deadline = rospy.Time.now() + rospy.Duration(5.0)
         got = None

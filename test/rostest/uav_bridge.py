@@ -13,9 +13,10 @@ import rospy
 import rostest
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import CameraInfo, Image, NavSatFix
-from std_msgs.msg import Bool, Float64, String
+from std_msgs.msg import Bool, Float64, Header, String
 from std_srvs.srv import Trigger
 
+from nimblenav.ros.msg_conv import image_to_msg
 from nimblenav.uav.fake_vehicle import FakeVehicle
 
 NODE = "/uav_bridge"
@@ -29,10 +30,7 @@ def camera_frame(width: int = 640, height: int = 480) -> Image:
     image = np.zeros((height, width, 3), np.uint8)
     image[..., 1] = np.linspace(0, 255, width, dtype=np.uint8)[None, :]
     image[200:280, 280:360] = 255
-    msg = Image(height=height, width=width, encoding="bgr8", is_bigendian=0, step=width * 3)
-    msg.header.stamp = rospy.Time.now()
-    msg.data = image.tobytes()
-    return msg
+    return image_to_msg(image, Header(stamp=rospy.Time.now()))
 
 
 class Latest:
