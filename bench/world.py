@@ -75,6 +75,8 @@ def message_builder(n: int) -> Optional[Callable[[World, List[int], np.ndarray],
         from nav_msgs.msg import Odometry
         from sensor_msgs.msg import JointState, LaserScan
         from tf2_msgs.msg import TFMessage
+
+        from nimblenav.ros.msg_conv import set_pose2d, yaw_to_quaternion
     except ImportError:
         return None
     odom = [Odometry() for _ in range(n)]
@@ -88,13 +90,12 @@ def message_builder(n: int) -> Optional[Callable[[World, List[int], np.ndarray],
         op, gp, vel = world.odom_poses, world.poses, world.velocities
         for i in range(n):
             for msg, pose in ((odom[i], op[i]), (gt[i], gp[i])):
-                p = msg.pose.pose
-                p.position.x, p.position.y = float(pose[0]), float(pose[1])
-                p.orientation.z, p.orientation.w = math.sin(pose[2] / 2), math.cos(pose[2] / 2)
+                set_pose2d(msg.pose.pose, float(pose[0]), float(pose[1]), float(pose[2]))
                 msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(vel[i, 0]), float(vel[i, 1])
                 msg.serialize(buf)
             t = tfs[i].transform
             t.translation.x, t.translation.y = float(op[i, 0]), float(op[i, 1])
+            t.rotation = yaw_to_quaternion(float(op[i, 2]))
             js[i].position = [float(world.wheel_positions[i, 0]), float(world.wheel_positions[i, 1])]
             js[i].serialize(buf)
         TFMessage(transforms=tfs).serialize(buf)
