@@ -88,9 +88,15 @@ def _robot_displays(i: int, r: Robot, sim: str) -> Dict[str, Any]:
 
 
 def render_rviz(robots: Sequence[Robot], layout: RvizLayout, sim: str = "lite") -> str:
-    """rviz 1.14 config: the shared map, each robot's model, plans, scan, footprint and pose, and
-    one "2D Pose Estimate" and one "2D Nav Goal" tool per robot on that robot's topics, in robot
-    order (pose, goal, pose, goal, ...). Fixed Frame ``map``, as fake_localization expects."""
+    """rviz 1.14 config: the shared map, each robot's model, plans, scan, footprint and pose, the
+    robot poses read from the overhead picture (``/marker_localizer/markers``), and one "2D Pose
+    Estimate" and one "2D Nav Goal" tool per robot on that robot's topics, in robot order (pose,
+    goal, pose, goal, ...). Fixed Frame ``map``, as fake_localization expects.
+
+    Which robot a tool drives: rviz 1 names every toolbar button after its tool class
+    (``ToolManager::addTool``) and reads no name from the config, so the buttons cannot be
+    labelled. The "Tool Properties" panel lists the tools in toolbar order with each one's
+    Topic, i.e. its robot; a robot's displays are grouped under its name, in its colour."""
     tools: List[Dict[str, Any]] = [{"Class": "rviz/Interact", "Hide Inactive Objects": True},
                                    {"Class": "rviz/MoveCamera"}, {"Class": "rviz/Select"}]
     for r in robots:
@@ -101,7 +107,9 @@ def render_rviz(robots: Sequence[Robot], layout: RvizLayout, sim: str = "lite") 
     doc = {
         "Panels": [{"Class": "rviz/Displays", "Name": "Displays", "Help Height": 0,
                     "Property Tree Widget": {"Expanded": None, "Splitter Ratio": 0.5},
-                    "Tree Height": layout.height - 200}],
+                    "Tree Height": layout.height - 200},
+                   {"Class": "rviz/Tool Properties", "Name": "Tool Properties", "Expanded": None,
+                    "Splitter Ratio": 0.5}],
         "Visualization Manager": {
             "Class": "", "Name": "root", "Enabled": True, "Value": True,
             "Displays": [
@@ -110,6 +118,9 @@ def render_rviz(robots: Sequence[Robot], layout: RvizLayout, sim: str = "lite") 
                 {"Class": "rviz/Map", "Name": "Map", "Enabled": True, "Topic": "/map", "Alpha": 1,
                  "Color Scheme": "map", "Draw Behind": True, "Unreliable": False,
                  "Use Timestamp": False, "Value": True},
+                {"Class": "rviz/MarkerArray", "Name": "Robots seen in the picture", "Enabled": True,
+                 "Marker Topic": "/marker_localizer/markers", "Queue Size": 10, "Namespaces": {},
+                 "Value": True},
                 *[_robot_displays(i, r, sim) for i, r in enumerate(robots)],
             ],
             "Global Options": {"Background Color": "48; 48; 48", "Default Light": True,

@@ -196,6 +196,15 @@ class RvizTools(unittest.TestCase):
         type(self).layout = self.wait_for(ready, 90.0, "rviz to draw the map and its tools")
         return type(self).layout
 
+    def toward_centre(self, start: Tuple[float, float, float], distance: float) -> Tuple[float, float, float]:
+        """A pose ``distance`` m from ``start`` toward the map's centre, facing that way: inside the
+        room and the view wherever the fleet placed the robot."""
+        info = self.grid.info
+        cx = info.origin.position.x + info.width * info.resolution / 2
+        cy = info.origin.position.y + info.height * info.resolution / 2
+        heading = math.atan2(cy - start[1], cx - start[0])
+        return (start[0] + distance * math.cos(heading), start[1] + distance * math.sin(heading), heading)
+
     def to_pixel(self, box, x: float, y: float) -> Tuple[int, int]:
         """Map-frame point -> screen pixel, from where the whole map is drawn (top-down view)."""
         info = self.grid.info
@@ -264,7 +273,7 @@ class RvizTools(unittest.TestCase):
     def test_2_nav_goal_starts_that_robots_goal(self) -> None:
         _poses, goals, box = self.ready_screen()
         start = self.base_in_map("turtle_0")
-        target = (start[0], start[1] - 0.8, -math.pi / 2)
+        target = self.toward_centre(start, 0.8)
         before = {ns: len(self.goals[ns]) for ns in ROBOTS}
         self.click_and_drag(goals[0], self.to_pixel(box, target[0], target[1]), target[2])
 
@@ -284,7 +293,7 @@ class RvizTools(unittest.TestCase):
 
         # And the other robot's goal tool drives the other robot.
         start1 = self.base_in_map("turtle_1")
-        target1 = (start1[0] + 1.2, start1[1] + 0.6, 0.0)
+        target1 = self.toward_centre(start1, 1.0)
         count0 = len(self.goals["turtle_0"])
         self.click_and_drag(goals[1], self.to_pixel(box, target1[0], target1[1]), target1[2])
         goal1 = self.wait_for(lambda: self.goals["turtle_1"][before["turtle_1"]:], 15.0,

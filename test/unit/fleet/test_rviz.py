@@ -74,3 +74,10 @@ def test_rviz_layout_fits_the_known_part_of_a_canvas() -> None:
     whole = rviz_layout(OccupancyMap(data=np.full((400, 400), 0, np.int8), resolution=0.05), 1200, 800)
     assert layout.scale > 4 * whole.scale  # the scene fills the view, not a corner of it
     assert layout.scale * 5.0 <= 1200 - 420 and layout.scale * 3.0 <= 800 - 140
+
+
+def test_rviz_lists_each_tools_topic_and_shows_the_robots_seen_in_the_picture() -> None:
+    doc = yaml.safe_load(render_rviz([Robot.at("turtle_0", 0, 0)], RvizLayout()))
+    assert [p["Class"] for p in doc["Panels"]] == ["rviz/Displays", "rviz/Tool Properties"]
+    markers = [d for d in doc["Visualization Manager"]["Displays"] if d["Class"] == "rviz/MarkerArray"]
+    assert [m["Marker Topic"] for m in markers] == ["/marker_localizer/markers"]
