@@ -9,21 +9,12 @@ import pytest
 
 from nimblenav.fleet.placement import check_poses, place_robots
 from nimblenav.fleet.robot import FleetError, Robot
-from nimblenav.mapping.map_files import OccupancyMap
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 ROOM = os.path.join(ROOT, "maps", "test", "room.yaml")
 
 
-def walled_map(w: int = 80, h: int = 60, res: float = 0.05) -> OccupancyMap:
-    """A room with a one-cell wall all round and a pillar in the middle (int8, 0 free, 100 wall)."""
-    data = np.zeros((h, w), np.int8)
-    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
-    data[25:35, 35:45] = 100
-    return OccupancyMap(data=data, resolution=res, origin=(-1.0, 0.5, 0.0))
-
-
-def test_place_robots_free_clear_and_apart() -> None:
+def test_place_robots_free_clear_and_apart(walled_map) -> None:
     occ = walled_map()
     robots = place_robots(occ, 5, clearance=0.3, spacing=0.6)
     assert [r.name for r in robots] == [f"turtle_{i}" for i in range(5)]
@@ -39,7 +30,7 @@ def test_place_robots_free_clear_and_apart() -> None:
     assert place_robots(occ, 5, clearance=0.3, spacing=0.6) == robots  # deterministic
 
 
-def test_place_robots_refuses_what_does_not_fit() -> None:
+def test_place_robots_refuses_what_does_not_fit(walled_map) -> None:
     occ = walled_map(20, 20)  # 1 m square room
     with pytest.raises(FleetError, match="only 1 of 4 robots fit"):
         place_robots(occ, 4, clearance=0.3, spacing=0.6)
@@ -49,7 +40,7 @@ def test_place_robots_refuses_what_does_not_fit() -> None:
         place_robots(occ, 0)
 
 
-def test_check_poses() -> None:
+def test_check_poses(walled_map) -> None:
     occ = walled_map()
     check_poses(occ, [Robot.at("a", 0.0, 1.5)])
     with pytest.raises(FleetError, match="outside the map"):

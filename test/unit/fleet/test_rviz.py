@@ -17,14 +17,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.a
 ROOM = os.path.join(ROOT, "maps", "test", "room.yaml")
 
 
-def walled_map(w: int = 80, h: int = 60, res: float = 0.05) -> OccupancyMap:
-    """A room with a one-cell wall all round and a pillar in the middle (int8, 0 free, 100 wall)."""
-    data = np.zeros((h, w), np.int8)
-    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
-    data[25:35, 35:45] = 100
-    return OccupancyMap(data=data, resolution=res, origin=(-1.0, 0.5, 0.0))
-
-
 def test_rviz_has_one_pose_and_goal_tool_per_robot() -> None:
     robots = [Robot.at(f"turtle_{i}", i, 0) for i in range(3)]
     doc = yaml.safe_load(render_rviz(robots, RvizLayout()))
@@ -57,7 +49,7 @@ def test_committed_rviz_config_is_the_generated_default() -> None:
             "--map maps/test/room.yaml && cp /tmp/f.rviz rviz/multi_turtle.rviz")
 
 
-def test_rviz_layout_fits_the_map() -> None:
+def test_rviz_layout_fits_the_map(walled_map) -> None:
     occ = walled_map(200, 100)  # 10 m x 5 m
     layout = rviz_layout(occ, 1200, 800)
     assert (layout.x, layout.y) == pytest.approx((-1.0 + 5.0, 0.5 + 2.5))

@@ -9,21 +9,13 @@ import pytest
 
 from nimblenav.fleet.robot import Robot
 from nimblenav.fleet.stage_world import render_stage_world, stage_floorplan_extent
-from nimblenav.mapping.map_files import OccupancyMap, read_map, write_map
+from nimblenav.mapping.map_files import read_map, write_map
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 ROOM = os.path.join(ROOT, "maps", "test", "room.yaml")
 
 
-def walled_map(w: int = 80, h: int = 60, res: float = 0.05) -> OccupancyMap:
-    """A room with a one-cell wall all round and a pillar in the middle (int8, 0 free, 100 wall)."""
-    data = np.zeros((h, w), np.int8)
-    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
-    data[25:35, 35:45] = 100
-    return OccupancyMap(data=data, resolution=res, origin=(-1.0, 0.5, 0.0))
-
-
-def test_stage_world(tmp_path) -> None:
+def test_stage_world(tmp_path, walled_map) -> None:
     data = walled_map().data
     write_map(str(tmp_path / "w"), data, 0.05, (-1.0, 0.5, 0.0))
     occ = read_map(str(tmp_path / "w.yaml"))

@@ -138,7 +138,7 @@ def test_footprint_cost_flags_a_lethal_outline() -> None:
 
 
 @pytest.mark.parametrize("circle", [False, True])
-def test_footprint_cost_matches_a_per_pose_reference(circle: bool) -> None:
+def test_footprint_cost_matches_a_per_pose_reference(circle: bool, segment_meets_cell) -> None:
     """The vectorised footprintCost against a plain loop: outline cells, centre, off-map = unknown.
 
     ``circle``: no footprint, so the robot_radius circle (a polygon, as costmap_2d makes it). The
@@ -171,7 +171,7 @@ def test_footprint_cost_matches_a_per_pose_reference(circle: bool) -> None:
                      for a, b in zip(poly, np.roll(poly, -1, axis=0))
                      for mx in range(math.floor(min(a[0], b[0])) - 1, math.floor(max(a[0], b[0])) + 2)
                      for my in range(math.floor(min(a[1], b[1])) - 1, math.floor(max(a[1], b[1])) + 2)
-                     if _segment_meets_box(a, b, mx, my, mx + 1, my + 1)]
+                     if segment_meets_cell(a, b, mx, my)]
             ref = -1 if (max(cells) >= 254 or not on_map) else max(*cells, centre)
         assert g == ref, (x, y, th)
 
@@ -266,37 +266,41 @@ def test_footprint_clearing_frees_the_footprint_and_nothing_beside_it(seed: int)
             assert _touches(cells, int(mx), int(my)), (pose, mx, my)
 
 
-def _segment_meets_box(a: np.ndarray, b: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> bool:
-    """Liang-Barsky: does segment a-b meet the closed box [x0, x1] x [y0, y1]?"""
-    t0, t1 = 0.0, 1.0
-    d = b - a
-    for p, q in ((-d[0], a[0] - x0), (d[0], x1 - a[0]), (-d[1], a[1] - y0), (d[1], y1 - a[1])):
-        if p == 0:
-            if q < 0:
-                return False
-            continue
-        r = q / p
-        if p < 0:
-            t0 = max(t0, r)
-        else:
-            t1 = min(t1, r)
-    return t0 <= t1
+def _global_params() -> CostmapParams:
+    return CostmapParams(name="global_costmap", static_layer=True, inflation_radius=0.3, cost_scaling_factor=3.0,
+                         robot_radius=0.1)
 
 
-@pytest.mark.parametrize("seed", range(5))
-def test_polygon_outline_cells_is_the_supercover(seed: int) -> None:
-    from nimblenav.nav.footprint import polygon_outline_cells
+def test_a_new_map_of_another_size_replaces_the_static_layer() -> None:
+    # issue 17: a second capture's map (other size and origin) replaces the first one, as
+    # StaticLayer::incomingMap does: the master grid takes the new geometry, the old walls go.
+    cm = Costmap(_global_params())
+    first = np.zeros((40, 60), np.int8)
+    first[20, 30] = 100
+    assert cm.set_static_map(first.ravel(), 60, 40, 0.05, (0.0, 0.0))
+    assert cm.cost_at(1.525, 1.025) == LETHAL_OBSTACLE
+    second = np.zeros((50, 80), np.int8)
+    second[10, 70] = 100
+    assert cm.set_static_map(second.ravel(), 80, 50, 0.05, (-1.0, -0.5))
+    assert (cm.width, cm.height, cm.origin) == (80, 50, (-1.0, -0.5))
+    assert cm.costs.shape == cm.obstacles.shape == (50, 80)
+    assert cm.cost_at(1.525, 1.025) == 0  # the first map's wall is gone
+    assert cm.cost_at(-1.0 + 70.5 * 0.05, -0.5 + 10.5 * 0.05) == LETHAL_OBSTACLE
+    assert cm.world_to_map(-0.5, -0.25) is not None  # on the new map only
 
-    rng = np.random.default_rng(seed)
-    for _ in range(20):
-        v = rng.uniform(0.0, 9.0, size=(int(rng.integers(3, 7)), 2))
-        mx, my = polygon_outline_cells(v)
-        got = set(zip(mx.tolist(), my.tolist()))
-        edges = list(zip(v, np.roll(v, -1, axis=0)))
-        sampled = set()
-        for a, b in edges:  # every cell a dense sampling of the edges visits is in the supercover
-            pts = a + np.linspace(0.0, 1.0, 5001)[:, None] * (b - a)
-            sampled |= set(map(tuple, np.floor(pts).astype(int).tolist()))
-        assert sampled <= got
-        for cx, cy in got:  # and every cell of the supercover is met by an edge
-            assert any(_segment_meets_box(a, b, cx, cy, cx + 1, cy + 1) for a, b in edges), (cx, cy)
+
+def test_a_new_map_of_the_same_geometry_keeps_the_obstacle_marks() -> None:
+    # Same size, resolution and origin: only the static layer is overwritten (no resizeMap), so
+    # what the laser marked stays.
+    cm = Costmap(_global_params())
+    empty = np.zeros((40, 60), np.int8)
+    cm.set_static_map(empty.ravel(), 60, 40, 0.05, (0.0, 0.0))
+    cm.add_observation(Observation((0.5, 1.0), np.array([[1.0, 1.0]]), 0.0, obstacle_range=3.0,
+                                   raytrace_range=3.0))
+    cm.update((0.5, 1.0, 0.0))
+    assert cm.cost_at(1.0, 1.0) == LETHAL_OBSTACLE
+    walled = empty.copy()
+    walled[30, 50] = 100
+    assert not cm.set_static_map(walled.ravel(), 60, 40, 0.05, (0.0, 0.0))
+    assert cm.cost_at(50.5 * 0.05, 30.5 * 0.05) == LETHAL_OBSTACLE
+    assert cm.cost_at(1.0, 1.0) == LETHAL_OBSTACLE

@@ -26,36 +26,6 @@ BURGER = [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
 Cell = Tuple[int, int]
 
 
-def _meets(a: np.ndarray, b: np.ndarray, x0: float, y0: float, strict: bool) -> bool:
-    """Liang-Barsky: does segment a-b meet the box [x0, x0 + 1] x [y0, y0 + 1] (its interior if ``strict``)?"""
-    t0, t1 = 0.0, 1.0
-    d = b - a
-    for p, q in ((-d[0], a[0] - x0), (d[0], x0 + 1 - a[0]), (-d[1], a[1] - y0), (d[1], y0 + 1 - a[1])):
-        if p == 0:
-            if q < 0 or (strict and q == 0):
-                return False
-            continue
-        r = q / p
-        if p < 0:
-            t0 = max(t0, r)
-        else:
-            t1 = min(t1, r)
-    return t0 < t1 if strict else t0 <= t1
-
-
-def exact_cells(verts: np.ndarray, strict: bool) -> Set[Cell]:
-    """Cells the closed polygon's edges (cell units) pass through (``strict``) or touch."""
-    out: Set[Cell] = set()
-    for a, b in zip(verts, np.roll(verts, -1, axis=0)):
-        lo = np.floor(np.minimum(a, b)).astype(int) - 1
-        hi = np.floor(np.maximum(a, b)).astype(int) + 1
-        for mx in range(lo[0], hi[0] + 1):
-            for my in range(lo[1], hi[1] + 1):
-                if _meets(a, b, mx, my, strict):
-                    out.add((mx, my))
-    return out
-
-
 def sampled_cells(verts: np.ndarray, per_cell: int = 50) -> Set[Cell]:
     """Cells holding points of the edges sampled every 1/``per_cell`` cell (a subset of the supercover)."""
     out: Set[Cell] = set()
@@ -109,7 +79,7 @@ def kernel_cells(fp: np.ndarray, pose: Sequence[float]) -> Set[Cell]:
 
 # ---------------------------------------------------------------------- outline cells
 @pytest.mark.parametrize("seed", range(4))
-def test_outline_cells_are_the_exact_supercover(seed: int) -> None:
+def test_outline_cells_are_the_exact_supercover(seed: int, exact_cells) -> None:
     rng = np.random.default_rng(seed)
     for _ in range(40):
         fp = random_polygon(rng)
@@ -122,7 +92,7 @@ def test_outline_cells_are_the_exact_supercover(seed: int) -> None:
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_polygon_outline_cells_in_cell_units(seed: int) -> None:
+def test_polygon_outline_cells_in_cell_units(seed: int, exact_cells) -> None:
     rng = np.random.default_rng(10 + seed)
     for _ in range(20):
         v = rng.uniform(0.0, 9.0, size=(int(rng.integers(3, 7)), 2))
@@ -160,7 +130,7 @@ def test_a_corner_clip_is_an_outline_cell() -> None:
 
 # ---------------------------------------------------------------------- inside cells
 @pytest.mark.parametrize("seed", range(3))
-def test_inside_cells_match_a_polygon_raster(seed: int) -> None:
+def test_inside_cells_match_a_polygon_raster(seed: int, exact_cells) -> None:
     """Centre-inside cells equal skimage's raster (which the obstacle layer used before)."""
     rng = np.random.default_rng(20 + seed)
     shape = (20, 24)
@@ -178,7 +148,7 @@ def test_inside_cells_match_a_polygon_raster(seed: int) -> None:
 
 # ---------------------------------------------------------------------- cost
 @pytest.mark.parametrize("seed", range(4))
-def test_footprint_cost_matches_a_per_pose_reference(seed: int) -> None:
+def test_footprint_cost_matches_a_per_pose_reference(seed: int, exact_cells) -> None:
     rng = np.random.default_rng(30 + seed)
     costs = random_costs(rng)
     grid = fpk.padded_grid(costs)
