@@ -8,6 +8,7 @@
     roslaunch nimblenav multi_turtle.launch num_robots:=4 nav:=ros sim:=lite
     roslaunch nimblenav multi_turtle.launch robots:=$(rospack find nimblenav)/config/robots/two.yaml
     roslaunch nimblenav multi_turtle.launch image:=overhead.png    # map generated first
+    roslaunch nimblenav multi_turtle.launch image:=overhead.png map_rule:=paper sigma_rule:=paper
 
   roslaunch XML cannot loop over robots, so while this file loads it runs expand_fleet
   (nimblenav/fleet/expand.py) through a <param command>, which writes the expanded fleet launch
@@ -20,7 +21,9 @@
   <arg name="map" default="$(find nimblenav)/maps/test/room.yaml" doc="map_server YAML shared by every robot"/>
   <arg name="image" default="" doc="overhead image: if set, the map is generated from it first (overrides map:=)"/>
   <arg name="method" default="controlled" doc="segmentation for image:=, controlled | unet"/>
-  <arg name="map_args" default="" doc="extra generate_map options for image:= (e.g. --scale ..., --checkpoint ...)"/>
+  <arg name="map_rule" default="refined" doc="controlled map for image:=, refined | paper (the paper's literal Otsu map)"/>
+  <arg name="sigma_rule" default="opencv" doc="blur sigma for image:=, opencv (8.6, what the paper's code ran) | paper (its printed formula, 7.8)"/>
+  <arg name="map_args" default="" doc="extra generate_map options for image:= (e.g. --scale ..., --checkpoint ..., --relative-threshold ...); they win over the args above"/>
   <arg name="nav" default="auto" doc="ros | lite | auto (ros if move_base, map_server and fake_localization are installed; on Debian 12 ./setup.sh --upstream builds them)"/>
   <arg name="sim" default="lite" doc="lite (NimbleNav's simulator) | stage (stage_ros) | none (real robots)"/>
   <arg name="rviz" default="$(eval optenv('DISPLAY', '') != '')" doc="true | false (default: true when there is a display)"/>
@@ -37,7 +40,7 @@
   <!-- 1. The map, from an overhead image if one is given (generated before anything starts). -->
   <arg name="_generated_map" value="$(arg out_dir)/generated_map"/>
   <param if="$(eval image != '')" name="/nimblenav/generated_map"
-         command="$(find nimblenav)/scripts/generate_map --image '$(arg image)' --method $(arg method) --out '$(arg _generated_map)' $(arg map_args)"/>
+         command="$(find nimblenav)/scripts/generate_map --image '$(arg image)' --method $(arg method) --map-rule $(arg map_rule) --sigma-rule $(arg sigma_rule) --out '$(arg _generated_map)' $(arg map_args)"/>
   <arg name="_map" value="$(eval map if image == '' else _generated_map + '.yaml')"/>
 
   <!-- 2. The fleet, expanded now into $(arg _fleet) (one file per launch: $(anon) keeps

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 from nimblenav.mapping.scale import SCALE_SYNTAX, parse_scale
+from nimblenav.segmentation.controlled import MAP_RULES, SIGMA_RULES
 
 EXIT_OK, EXIT_FAILED, EXIT_ERROR = 0, 1, 2
 
@@ -39,6 +40,8 @@ class DemoOptions:
     checkpoint: Optional[str] = None
     scale: str = "auto"
     fast: bool = False
+    map_rule: str = "refined"  # the controlled pipeline's (ControlledParams.map_rule)
+    sigma_rule: str = "opencv"
     robots: int = 2
     goals_per_robot: int = 2
     plan_seed: int = 0
@@ -74,6 +77,11 @@ def build_parser() -> argparse.ArgumentParser:
     src.add_argument("--checkpoint", help="U-Net weights file (from train_unet) for --method unet")
     src.add_argument("--scale", default="auto", help=f"map scale, as generate_map takes it: {SCALE_SYNTAX}")
     src.add_argument("--fast", action="store_true", help="the controlled pipeline's fast path")
+    src.add_argument("--map-rule", choices=MAP_RULES, default="refined",
+                     help="controlled map: refined (shadow-invariant) or paper (the paper's literal Otsu map)")
+    src.add_argument("--sigma-rule", choices=SIGMA_RULES, default="opencv",
+                     help="controlled blurs' sigma: opencv (8.6, what the paper's code ran) or paper (7.8, "
+                          "its printed formula)")
     fleet = p.add_argument_group("robots and mission")
     fleet.add_argument("--robots", type=int, default=2, help="number of TurtleBots (turtle_0 ...)")
     fleet.add_argument("--goals-per-robot", type=int, default=2, help="goals each robot is sent")
@@ -119,13 +127,16 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
             raise DemoError("--method unet needs --checkpoint (the weights train_unet wrote)")
         if not os.path.isfile(args.checkpoint):
             raise DemoError(f"--checkpoint {args.checkpoint}: no such file")
+    if args.method != "controlled" and (args.map_rule, args.sigma_rule) != ("refined", "opencv"):
+        raise DemoError(f"--map-rule and --sigma-rule choose the controlled pipeline's map, not --method {args.method}")
     try:
         parse_scale(args.scale)
     except ValueError as exc:
         raise DemoError(f"--scale: {exc}") from None
     return DemoOptions(image=args.image, scene_seed=args.scene_seed, arena_size_m=args.arena_size_m,
                        maze_cells=args.maze_cells, method=args.method,
-                       checkpoint=args.checkpoint, scale=args.scale, fast=args.fast, robots=args.robots,
+                       checkpoint=args.checkpoint, scale=args.scale, fast=args.fast, map_rule=args.map_rule,
+                       sigma_rule=args.sigma_rule, robots=args.robots,
                        goals_per_robot=args.goals_per_robot, plan_seed=args.plan_seed, rviz=args.rviz,
                        nav=args.nav, sim=args.sim, sim_speed=args.sim_speed,
                        out=os.path.abspath(args.out), timeout=args.timeout,

@@ -28,7 +28,7 @@ from nimblenav.demo.plan import (
     robots_document,
 )
 from nimblenav.io_utils import atomic_write_text
-from nimblenav.mapping.generator import GeneratedMap, GeneratorConfig, generate_map, load_image
+from nimblenav.mapping.generator import GeneratedMap, GeneratorConfig, controlled_params, generate_map, load_image
 from nimblenav.mapping.map_files import OccupancyMap
 from nimblenav.mission import Mission, MissionError, grid_check, parse_mission
 
@@ -54,8 +54,10 @@ def overhead_image(opts: DemoOptions) -> Tuple[np.ndarray, Dict[str, Any]]:
 
 def make_map(image: np.ndarray, opts: DemoOptions, out_dir: str) -> GeneratedMap:
     """Segment, scale and write ``<out_dir>/map.pgm`` + ``map.yaml``; DemoError if it cannot."""
+    # The rules only mean something to the controlled pipeline (options_from_args refuses others).
+    rules = {"map_rule": opts.map_rule, "sigma_rule": opts.sigma_rule} if opts.method == "controlled" else {}
     config = GeneratorConfig(method=opts.method, checkpoint=opts.checkpoint, scale=opts.scale,
-                             fast=opts.fast, fit="grow")
+                             fast=opts.fast, fit="grow", controlled=controlled_params(rules))
     try:
         return generate_map(image, config, os.path.join(out_dir, MAP_STEM))
     except (OSError, ValueError, ImportError) as exc:
@@ -103,7 +105,8 @@ def prepare(opts: DemoOptions, step: Callable[[int, str], None]) -> Tuple[Prepar
     step(1, "overhead image: " + (opts.image or f"generated arena scene (seed {opts.scene_seed}, hard shadow)"))
     image, image_info = overhead_image(opts)
     write_png(os.path.join(opts.out, OVERHEAD_PNG), image)
-    step(2, f"map: {opts.method} segmentation, scale {opts.scale}")
+    rules = f" (map_rule {opts.map_rule}, sigma_rule {opts.sigma_rule})" if opts.method == "controlled" else ""
+    step(2, f"map: {opts.method} segmentation{rules}, scale {opts.scale}")
     t0 = time.monotonic()
     generated = make_map(image, opts, opts.out)
     map_seconds = time.monotonic() - t0

@@ -156,7 +156,8 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: Gener
                 "origin": [_r(v) for v in occ.origin],
                 "free_cells": int((occ.data == 0).sum()), "occupied_cells": int((occ.data == 100).sum()),
                 "m_per_px": generated.scale.m_per_px, "scale_source": generated.scale.source,
-                "summary": generated.summary()},
+                "summary": generated.summary(),
+                "made_by": dict(generated.provenance)},  # as the map YAML's nimblenav: records it
         "nav": nav,
         "sim": opts.sim,
         "stack": stack_label(nav, opts.sim),

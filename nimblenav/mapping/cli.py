@@ -6,6 +6,9 @@ writes ``maps/arena.pgm`` and ``maps/arena.yaml`` (map_saver's format) and print
 line on stdout; progress goes to stderr. ``--scale`` takes ``auto`` (find the TurtleBot in the
 picture), ``roi:X,Y,W,H`` (the robot's rectangle in pixels, the paper's way), ``gsd:ALT_M,FOCAL_PX``
 or ``gsd:ALT_M,FOCAL_MM,SENSOR_WIDTH_MM`` (from the UAV's altitude) or ``mpp:METRES_PER_PIXEL``.
+The controlled pipeline's choices take their ``ControlledParams`` names: ``--map-rule paper``
+with ``--sigma-rule paper`` is the paper's literal map (default ``refined`` / ``opencv``), and the
+YAML records them under ``nimblenav:``.
 Exit status: 0 on success, 1 when the map could not be made (the message says why), 2 on bad
 arguments.
 """
@@ -15,12 +18,14 @@ import argparse
 import logging
 import math
 import sys
-from typing import List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 from nimblenav.mapping.generator import (
+    CONTROLLED_OPTIONS,
     DEFAULT_WORK_PX_PER_CELL,
     METHODS,
     GeneratorConfig,
+    controlled_params,
     generate_map,
     load_image,
 )
@@ -32,6 +37,7 @@ from nimblenav.mapping.scale import (
     TURTLEBOT3_BURGER_SIZE_M,
     OriginSpec,
 )
+from nimblenav.segmentation.controlled import MAP_RULES, ROI_MODES, SIGMA_RULES, ControlledParams
 
 LOG = logging.getLogger(__name__)
 
@@ -96,6 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="segment frames finer than N pixels per map cell at a reduced resolution "
                              "(integer box mean) so the work follows the map; 0 = full resolution "
                              "(default %(default)s)")
+    _add_controlled_options(parser)
     parser.add_argument("--keep-robot", action="store_true",
                         help="leave the robot's own rectangle as segmented (default: mark it free)")
     parser.add_argument("--format", choices=("pgm", "png"), default="pgm", help="map image format")
@@ -106,6 +113,45 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_controlled_options(parser: argparse.ArgumentParser) -> None:
+    """``--map-rule`` ...: the ControlledParams of :data:`CONTROLLED_OPTIONS`, under their own names."""
+    d = ControlledParams()
+    # Defaults are None ("the pipeline's default"), so that only what the user gave is passed on:
+    # GeneratorConfig refuses non-default controlled options for the other methods.
+    group = parser.add_argument_group(
+        "controlled segmentation (--method controlled; the paper's §III-A pipeline)",
+        "Kernel sizes, --sigma and --fill-holes-px are in working pixels (see --work-px-per-cell).")
+    group.add_argument("--map-rule", choices=MAP_RULES,
+                       help=f"refined (shadow-invariant, thin walls) or paper (free = ROI and below Otsu, "
+                            f"the paper's literal map); default {d.map_rule}")
+    group.add_argument("--sigma-rule", choices=SIGMA_RULES,
+                       help=f"the blurs' sigma: opencv (8.6 for 55, what the paper's code ran) or paper "
+                            f"(the printed formula, 7.8); default {d.sigma_rule}")
+    group.add_argument("--sigma", type=float, metavar="PX", help="explicit sigma for both blurs (overrides the rule)")
+    group.add_argument("--roi-mode", choices=ROI_MODES,
+                       help=f"region of interest: the largest contour, the one containing --roi-point, or "
+                            f"none (the whole frame); default {d.roi_mode}")
+    group.add_argument("--roi-point", type=int, nargs=2, metavar=("X", "Y"),
+                       help="a pixel of the input picture inside the arena (implies --roi-mode point)")
+    group.add_argument("--relative-threshold", type=float, metavar="T",
+                       help=f"refined rule: obstacle where darker than (1 - T) x its background; "
+                            f"default {d.relative_threshold}")
+    group.add_argument("--fill-holes-px", type=int, metavar="N",
+                       help="refined rule: enclosed free regions up to N px become obstacles "
+                            "(default blur kernel squared; 0 = off)")
+    group.add_argument("--no-roi-hull", dest="roi_hull", action="store_const", const=False,
+                       help="refined rule: do not clip the ROI to its convex hull (a non-convex arena)")
+    for name, default in (("dilate_ksize", d.dilate_ksize), ("blur_ksize", d.blur_ksize),
+                          ("second_blur_ksize", d.second_blur_ksize)):
+        group.add_argument("--" + name.replace("_", "-"), type=int, metavar="K",
+                           help=f"{name.split('_ksize')[0].replace('_', ' ')} kernel side, px; default {default}")
+
+
+def controlled_from_args(args: argparse.Namespace) -> Dict[str, Any]:
+    """``{name: value}`` of the controlled options given on the command line (None = not given)."""
+    return {name: getattr(args, name) for name in CONTROLLED_OPTIONS if getattr(args, name, None) is not None}
+
+
 def config_from_args(args: argparse.Namespace) -> GeneratorConfig:
     """The :class:`GeneratorConfig` the parsed arguments describe (raises ValueError if bad)."""
     if not math.isfinite(args.yaw):
@@ -114,7 +160,8 @@ def config_from_args(args: argparse.Namespace) -> GeneratorConfig:
         method=args.method, checkpoint=args.checkpoint, scale=args.scale, robot_size_m=args.robot_size,
         resolution=args.resolution, canvas_cells=args.canvas, fit=args.fit, yaw=math.radians(args.yaw),
         origin=args.origin, free_fraction=args.free_fraction, clear_robot=not args.keep_robot,
-        fast=args.fast, image_format=args.format, work_px_per_cell=args.work_px_per_cell)
+        fast=args.fast, image_format=args.format, work_px_per_cell=args.work_px_per_cell,
+        controlled=controlled_params(controlled_from_args(args)))
 
 
 def main(argv: Optional[List[str]] = None) -> int:

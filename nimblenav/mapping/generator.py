@@ -28,7 +28,7 @@ import math
 import os
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
@@ -52,6 +52,7 @@ from nimblenav.mapping.scale import (
     rotation_for_yaw,
     scale_mask,
 )
+from nimblenav.segmentation.controlled import ControlledParams
 
 LOG = logging.getLogger(__name__)
 
@@ -64,6 +65,80 @@ Segmenter = Callable[[np.ndarray], np.ndarray]
 #: ~4.9 mm/px) have ~10 px per 5 cm cell, the regime the controlled pipeline's pixel-sized kernels
 #: are tuned for, where a 2 cm wall is ~4 px wide and the 90 % free-cell rule still sees it.
 DEFAULT_WORK_PX_PER_CELL = 10.0
+
+#: The :class:`ControlledParams` a user tunes, under their own names, in ``generate_map``
+#: (``--map-rule`` ...), the ``map_generator`` node (``~map_rule`` ...), ``multi_turtle.launch`` and
+#: the demo. ``fast_scale`` is left out: it is the fast path's internal reduction, not a choice
+#: about the map (its agreement with the faithful path is what the tests hold it to).
+CONTROLLED_OPTIONS = ("map_rule", "sigma_rule", "sigma", "roi_mode", "roi_point", "relative_threshold",
+                      "fill_holes_px", "roi_hull", "dilate_ksize", "blur_ksize", "second_blur_ksize")
+
+_INT_OPTIONS = ("fill_holes_px", "dilate_ksize", "blur_ksize", "second_blur_ksize")
+
+
+def _as_int(value: Any, name: str) -> int:
+    # bool is an int to Python; a ROS param `true` where a kernel size belongs is a mistake.
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer, str)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    try:
+        return int(value)
+    except ValueError:
+        raise ValueError(f"{name} must be an integer, got {value!r}") from None
+
+
+def _as_bool(value: Any, name: str) -> bool:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    text = str(value).strip().lower()
+    if text in ("true", "1", "yes"):
+        return True
+    if text in ("false", "0", "no"):
+        return False
+    raise ValueError(f"{name} must be true or false, got {value!r}")
+
+
+def _as_point(value: Any) -> Tuple[int, int]:
+    """``(x, y)``, ``[x, y]`` or ``"x,y"`` (a ROS param or launch arg) -> (x, y) pixels."""
+    parts = value.replace(",", " ").split() if isinstance(value, str) else value
+    try:
+        x, y = (_as_int(v, "roi_point") for v in parts)
+    except (TypeError, ValueError):
+        raise ValueError(f"roi_point must be two integer pixel coordinates x, y, got {value!r}") from None
+    return (x, y)
+
+
+def controlled_params(options: Optional[Mapping[str, Any]] = None) -> ControlledParams:
+    """:class:`ControlledParams` from ``{name: value}`` (ROS params, parsed arguments), checked.
+
+    Only the names of :data:`CONTROLLED_OPTIONS` are accepted; a value None leaves that field at
+    its default; ``roi_point`` without ``roi_mode`` means ``roi_mode='point'``. Strings are
+    converted (a launch arg arrives as one), then ``ControlledParams`` validates the values
+    (``map_rule must be one of ('refined', 'paper'), got 'x'``).
+    """
+    values: Dict[str, Any] = {}
+    for name, value in (options or {}).items():
+        if name not in CONTROLLED_OPTIONS:
+            raise ValueError(f"unknown controlled option {name!r}; the options are {', '.join(CONTROLLED_OPTIONS)}")
+        if value is None:
+            continue
+        if name in _INT_OPTIONS:
+            value = _as_int(value, name)
+        elif name in ("sigma", "relative_threshold"):
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a number, got {value!r}") from None
+        elif name == "roi_hull":
+            value = _as_bool(value, name)
+        elif name == "roi_point":
+            value = _as_point(value)
+        else:
+            value = str(value)
+        values[name] = value
+    if "roi_point" in values and "roi_mode" not in values:
+        values["roi_mode"] = "point"  # a point given is a point meant; 'largest' would ignore it
+    return ControlledParams(**values)
+
 
 @dataclass(frozen=True)
 class GeneratorConfig:
@@ -89,6 +164,12 @@ class GeneratorConfig:
             cell: a frame finer than that is reduced by the integer factor
             ``floor(px_per_cell / work_px_per_cell)`` (a box mean) before segmentation, so the
             work follows the map, not the camera (see :func:`work_reduction`); 0 = never reduce.
+        controlled: the controlled pipeline's parameters (``map_rule``, ``sigma_rule``, ...;
+            :data:`CONTROLLED_OPTIONS`), a :class:`ControlledParams` or a ``{name: value}`` mapping
+            (converted by :func:`controlled_params`). Kernel sizes, ``fill_holes_px`` and ``sigma``
+            are in *working* pixels (the paper's ~10 px per cell, see ``work_px_per_cell``);
+            ``roi_point`` is in the input frame's pixels. Only ``method="controlled"`` uses them,
+            so other methods refuse anything but the defaults rather than silently ignore it.
     """
 
     method: str = "controlled"
@@ -105,10 +186,19 @@ class GeneratorConfig:
     fast: bool = False
     image_format: str = "pgm"
     work_px_per_cell: float = DEFAULT_WORK_PX_PER_CELL
+    controlled: ControlledParams = field(default_factory=ControlledParams)
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        if not isinstance(self.controlled, ControlledParams):
+            # Validated here, once: a bad rule fails before any image is read.
+            object.__setattr__(self, "controlled", controlled_params(self.controlled))
+        if self.method != "controlled" and self.controlled != ControlledParams():
+            changed = [f.name for f in dataclasses.fields(ControlledParams)
+                       if getattr(self.controlled, f.name) != getattr(ControlledParams(), f.name)]
+            raise ValueError(f"the controlled options ({', '.join(changed)}) apply to method 'controlled' "
+                             f"only, not {self.method!r}; leave them at their defaults")
         if self.method == "unet" and not self.checkpoint:
             raise ValueError("method 'unet' needs a checkpoint (the trained weights file)")
         if self.fit not in FIT_MODES:
@@ -141,6 +231,8 @@ class GeneratedMap:
     timings_ms: Dict[str, float] = field(default_factory=dict)
     #: ``mask`` is at 1/work_scale of the image's resolution (see ``GeneratorConfig.work_px_per_cell``).
     work_scale: int = 1
+    #: How it was made (method, map_rule, sigma_rule, scale source ...; see :func:`provenance`).
+    provenance: Dict[str, Any] = field(default_factory=dict)
 
     def occupancy(self) -> map_files.OccupancyMap:
         """The grid as the map it is, in memory: what map_server serves from the files written.
@@ -202,14 +294,15 @@ def mask_from_binary_image(image: np.ndarray) -> np.ndarray:
     return grey > 127
 
 
-def make_segmenter(method: str, checkpoint: Optional[str] = None, fast: bool = False) -> Segmenter:
-    """The segmenter for ``method``; imports lazily so torch loads only for the U-Net."""
+def make_segmenter(method: str, checkpoint: Optional[str] = None, fast: bool = False,
+                   params: Optional[ControlledParams] = None) -> Segmenter:
+    """The segmenter for ``method`` (``params``: the controlled pipeline's); torch loads only for the U-Net."""
     if method == "mask":
         return mask_from_binary_image
     if method == "controlled":
         from nimblenav.segmentation import controlled
 
-        return lambda image: controlled.free_space(image, fast=fast)
+        return lambda image: controlled.free_space(image, params, fast=fast)
     if method == "unet":
         if not checkpoint:
             raise ValueError("method 'unet' needs a checkpoint (the trained weights file)")
@@ -320,7 +413,11 @@ def generate_map(
                  image.shape[1], image.shape[0], f, config.resolution / (estimate.m_per_px * f))
 
     start = time.perf_counter()
-    seg = segmenter or make_segmenter(config.method, config.checkpoint, config.fast)
+    params = config.controlled
+    if f > 1 and params.roi_point is not None:
+        # The user points in the frame's pixels; the pipeline runs on the reduced image.
+        params = dataclasses.replace(params, roi_point=(params.roi_point[0] // f, params.roi_point[1] // f))
+    seg = segmenter or make_segmenter(config.method, config.checkpoint, config.fast, params)
     mask = segment(image, seg)
     timings["segment"] = _lap(start)
     LOG.info("segmented %dx%d image (%s): %.1f%% free in %.0f ms", image.shape[1], image.shape[0],
@@ -344,11 +441,13 @@ def generate_map(
     LOG.info("resampled to %dx%d cells at %.3f m/cell%s", scaled.size_cells[0], scaled.size_cells[1],
              scaled.resolution, " (cropped)" if scaled.cropped else "")
 
-    result = GeneratedMap(scaled=scaled, mask=mask, scale=estimate, timings_ms=timings, work_scale=f)
+    result = GeneratedMap(scaled=scaled, mask=mask, scale=estimate, timings_ms=timings, work_scale=f,
+                          provenance=provenance(config, estimate, f, injected=segmenter is not None))
     if out_stem is not None:
         start = time.perf_counter()
         result.image_path, result.yaml_path = map_files.write_map(
-            out_stem, scaled.grid, scaled.resolution, scaled.origin, image_format=config.image_format)
+            out_stem, scaled.grid, scaled.resolution, scaled.origin, image_format=config.image_format,
+            provenance=result.provenance)
         timings["write"] = _lap(start)
         LOG.info("wrote %s and %s", result.image_path, result.yaml_path)
     if debug_dir is not None:
@@ -357,6 +456,32 @@ def generate_map(
         LOG.info("debug images: %s", ", ".join(result.debug_paths))
     timings["total"] = sum(timings.values())
     return result
+
+
+def provenance(config: GeneratorConfig, estimate: ScaleEstimate, work_scale: int = 1,
+               injected: bool = False) -> Dict[str, Any]:
+    """How the map was made, as written under the map YAML's ``nimblenav:`` key.
+
+    The paper's map and the refined one look alike at a glance; the file must say which it is
+    (``map_rule``, ``sigma_rule`` and the σ they gave), with the scale's source, so that a map
+    on disk can be traced to the choices that made it. Plain YAML types only.
+    """
+    doc: Dict[str, Any] = {"method": "injected" if injected else config.method}
+    if config.method == "controlled" and not injected:
+        p = config.controlled
+        doc.update(map_rule=p.map_rule, sigma_rule=p.sigma_rule,
+                   sigma=[round(v, 4) for v in p.sigmas()], fast=bool(config.fast), roi_mode=p.roi_mode)
+        if p.roi_point is not None:
+            doc["roi_point"] = [int(p.roi_point[0]), int(p.roi_point[1])]
+        if p.map_rule == "refined":  # the paper's rule has no relative threshold, hole filling or hull
+            doc.update(relative_threshold=float(p.relative_threshold), fill_holes_px=p.hole_limit(),
+                       roi_hull=bool(p.roi_hull))
+        doc.update(dilate_ksize=int(p.dilate_ksize), blur_ksize=int(p.blur_ksize),
+                   second_blur_ksize=int(p.second_blur_ksize))
+    elif config.method == "unet" and not injected:
+        doc["checkpoint"] = os.path.basename(config.checkpoint or "")
+    doc.update(scale=estimate.source, m_per_px=float(estimate.m_per_px), work_scale=int(work_scale))
+    return doc
 
 
 def render_overlay(image: np.ndarray, mask: np.ndarray, roi_xywh: Optional[Sequence[int]] = None) -> np.ndarray:

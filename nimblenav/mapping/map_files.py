@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 import yaml
@@ -111,8 +111,7 @@ def _number(value: Any, name: str, path: str, **limits: Any) -> float:
     return as_float(value, f"{path}: '{name}'", strict=True, error=MapFileError, **limits)
 
 
-def parse_map_yaml(path: str) -> MapSpec:
-    """Read and validate a map_server YAML file; ``image`` is resolved against its folder."""
+def _load_yaml(path: str) -> Dict[str, Any]:
     try:
         with open(path, encoding="utf-8") as handle:
             doc = yaml.safe_load(handle)
@@ -122,6 +121,16 @@ def parse_map_yaml(path: str) -> MapSpec:
         raise MapFileError(f"map YAML '{path}' could not be read as YAML: {exc}") from None
     if not isinstance(doc, dict):
         raise MapFileError(f"{path}: a map YAML must be a mapping with image, resolution, origin, ...")
+    return doc
+
+
+def parse_map_yaml(path: str) -> MapSpec:
+    """Read and validate a map_server YAML file; ``image`` is resolved against its folder.
+
+    Keys map_server does not read (e.g. ``nimblenav:``, see :func:`map_yaml_text`) are ignored, as
+    map_server ignores them.
+    """
+    doc = _load_yaml(path)
 
     image = _field(doc, "image", path)
     if not isinstance(image, str) or not image.strip():
@@ -271,22 +280,45 @@ def _yaw_from(origin: Sequence[float]) -> Tuple[float, float, float]:
     return float(origin[0]), float(origin[1]), float(origin[2])
 
 
+#: The map YAML key under which NimbleNav records how a map was made (:func:`read_provenance`).
+PROVENANCE_KEY = "nimblenav"
+
+
 def map_yaml_text(image_name: str, resolution: float, origin: Sequence[float],
-                  mode: Optional[str] = None) -> str:
-    """The YAML map_saver writes (``mode`` appended only when asked for)."""
+                  mode: Optional[str] = None, provenance: Optional[Mapping[str, Any]] = None) -> str:
+    """The YAML map_saver writes (``mode`` appended only when asked for).
+
+    ``provenance`` (plain YAML values) is appended as a ``nimblenav:`` mapping. map_server reads
+    only the keys it names (``doc["resolution"]`` ... in navigation's ``map_server/src/main.cpp``,
+    noetic-devel) and :func:`parse_map_yaml` likewise, so both load the file as before.
+    """
     x, y, yaw = _yaw_from(origin)
     text = (f"image: {image_name}\nresolution: {resolution:f}\norigin: [{x:f}, {y:f}, {yaw:f}]\n"
             f"negate: 0\noccupied_thresh: {OCCUPIED_THRESH:g}\nfree_thresh: {FREE_THRESH:g}\n\n")
     if mode is not None:
         as_choice(mode, "mode", MODES)
         text = text[:-1] + f"mode: {mode}\n\n"
+    if provenance:
+        text += ("# How NimbleNav made this map (map_server ignores this key).\n"
+                 + yaml.safe_dump({PROVENANCE_KEY: dict(provenance)}, sort_keys=False, default_flow_style=False))
     return text
+
+
+def read_provenance(yaml_path: str) -> Dict[str, Any]:
+    """The ``nimblenav:`` record of a map YAML (method, map_rule, ...); {} when it has none."""
+    spec_doc = _load_yaml(yaml_path)
+    record = spec_doc.get(PROVENANCE_KEY) or {}
+    if not isinstance(record, dict):
+        raise MapFileError(f"{yaml_path}: '{PROVENANCE_KEY}' must be a mapping, got {record!r}")
+    return record
 
 
 def write_map(stem: str, data: np.ndarray, resolution: float, origin: Sequence[float] = (0.0, 0.0, 0.0),
               image_format: str = "pgm", occupied: int = 65, free: int = 25,
-              mode: Optional[str] = None) -> Tuple[str, str]:
+              mode: Optional[str] = None, provenance: Optional[Mapping[str, Any]] = None) -> Tuple[str, str]:
     """Write ``<stem>.pgm`` (or ``.png``) and ``<stem>.yaml`` as map_saver would; returns both paths.
+
+    ``provenance``: how the map was made, recorded under the YAML's ``nimblenav:`` key.
 
     ``data`` is an int8 grid in OccupancyGrid order (see :func:`grid_from_mask`). The YAML names
     the image by its base name, so the pair can be moved together. The image is written before
@@ -310,5 +342,5 @@ def write_map(stem: str, data: np.ndarray, resolution: float, origin: Sequence[f
         buffer = io.BytesIO()
         Image.fromarray(pixels).save(buffer, format="PNG")
         atomic_write_bytes(image_path, buffer.getvalue())
-    atomic_write_text(yaml_path, map_yaml_text(os.path.basename(image_path), resolution, origin, mode))
+    atomic_write_text(yaml_path, map_yaml_text(os.path.basename(image_path), resolution, origin, mode, provenance))
     return image_path, yaml_path

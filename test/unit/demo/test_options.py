@@ -25,9 +25,27 @@ def test_defaults_are_the_readme_run():
     (["--method", "unet", "--checkpoint", "/nonexistent/unet.pt"], "no such file"),
     (["--image", "/nonexistent/overhead.png"], "no such file"),
     (["--scale", "furlongs:3"], "--scale"),
+    (["--map-rule", "otsu"], "--map-rule"),
+    (["--sigma-rule", "matlab"], "--sigma-rule"),
 ])
 def test_bad_options_exit_2_naming_the_problem(argv, needle, capsys):
     with pytest.raises(SystemExit) as exc:
         parse_options(argv)
     assert exc.value.code == 2
     assert needle in capsys.readouterr().err
+
+
+def test_paper_rules_are_options_and_default_to_refined_opencv(tmp_path):
+    opts = parse_options([])
+    assert (opts.map_rule, opts.sigma_rule) == ("refined", "opencv")
+    opts = parse_options(["--map-rule", "paper", "--sigma-rule", "paper"])
+    assert (opts.map_rule, opts.sigma_rule) == ("paper", "paper")
+
+
+def test_rules_with_the_unet_are_refused(tmp_path, capsys):
+    weights = tmp_path / "unet.pt"
+    weights.write_bytes(b"")
+    parse_options(["--method", "unet", "--checkpoint", str(weights)])  # the defaults are fine
+    with pytest.raises(SystemExit):
+        parse_options(["--method", "unet", "--checkpoint", str(weights), "--map-rule", "paper"])
+    assert "--map-rule and --sigma-rule choose the controlled pipeline's map" in capsys.readouterr().err

@@ -68,3 +68,17 @@ def test_the_map_in_memory_is_what_map_server_reads_from_the_files(built):
     assert prepared.occ.spec.image == served.spec.image  # Stage's floorplan is the file written
     assert sorted(g.goal_id for g in prepared.mission.goals) == sorted(f"{p.name}_g{i}" for p in prepared.plans
                                                                    for i in range(len(p.goals)))
+
+
+def test_map_rule_options_make_the_map_and_are_recorded(built, tmp_path):
+    from nimblenav.mapping.map_files import read_provenance
+
+    # The default run (conftest's) used the refined rule; --map-rule paper changes the map itself.
+    refined = built["generated"]
+    assert read_provenance(refined.yaml_path)["map_rule"] == "refined"
+    opts = parse_options(["--out", str(tmp_path), "--map-rule", "paper", "--sigma-rule", "paper"])
+    paper = make_map(built["image"], opts, str(tmp_path))
+    record = read_provenance(paper.yaml_path)
+    assert (record["map_rule"], record["sigma_rule"]) == ("paper", "paper")
+    assert paper.provenance == record
+    assert not np.array_equal(paper.scaled.grid, refined.scaled.grid)

@@ -222,3 +222,17 @@ def test_overhead_image_generates_the_map_first(tmp_path, config_dir: str) -> No
     from nimblenav.mapping.map_files import read_map
 
     check_poses(read_map(served), parse_robots(param(cfg, "/simulator/robots"), "/simulator/robots"))
+
+
+def test_map_rule_args_reach_generate_map_and_map_args_win(tmp_path, config_dir: str) -> None:
+    cv2 = pytest.importorskip("cv2")
+    from nimblenav.mapping.map_files import read_provenance
+    from nimblenav.scenes.arena import make_arena_scene
+
+    image = tmp_path / "overhead.png"
+    cv2.imwrite(str(image), make_arena_scene(640, 384, seed=3).image)
+    # map_args come after the args on generate_map's command line, so what they say wins.
+    load(tmp_path, config_dir, image=str(image), map_rule="paper", sigma_rule="paper",
+         map_args="--fast --sigma-rule opencv", rviz="false", nav="lite")
+    record = read_provenance(str(tmp_path / "generated_map.yaml"))
+    assert (record["map_rule"], record["sigma_rule"], record["fast"]) == ("paper", "opencv", True)

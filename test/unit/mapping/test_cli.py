@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from nimblenav.mapping import cli
-from nimblenav.mapping.map_files import read_map
+from nimblenav.mapping.map_files import read_map, read_provenance
 from nimblenav.mapping.scale import FREE
 from nimblenav.scenes.arena import make_arena_scene
+from nimblenav.segmentation.controlled import ControlledParams
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
@@ -71,6 +72,11 @@ def test_options_yaw_canvas_origin_format(overhead, capsys) -> None:
         ["--canvas", "0"],
         ["--origin", "somewhere"],
         ["--method", "unet"],
+        ["--map-rule", "otsu"],
+        ["--sigma-rule", "matlab"],
+        ["--relative-threshold", "2"],
+        ["--blur-ksize", "54"],
+        ["--method", "mask", "--map-rule", "paper"],
     ],
 )
 def test_bad_arguments_exit_2(overhead, argv, capsys) -> None:
@@ -103,3 +109,38 @@ def test_script_entry_point(overhead) -> None:
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == "" and "map 384x384" in proc.stdout
     assert os.path.exists(folder / "script.pgm")
+
+
+def test_controlled_options_reach_the_config_under_their_own_names() -> None:
+    parser = cli.build_parser()
+    base = ["--image", "x.png", "--out", "y"]
+    default = cli.config_from_args(parser.parse_args(base)).controlled
+    assert default == ControlledParams()
+    args = parser.parse_args(base + ["--map-rule", "paper", "--sigma-rule", "paper", "--sigma", "3.5",
+                                     "--roi-point", "40", "30", "--relative-threshold", "0.3",
+                                     "--fill-holes-px", "0", "--no-roi-hull", "--dilate-ksize", "3",
+                                     "--blur-ksize", "31", "--second-blur-ksize", "41"])
+    got = cli.config_from_args(args).controlled
+    assert got == ControlledParams(map_rule="paper", sigma_rule="paper", sigma=3.5, roi_mode="point",
+                                   roi_point=(40, 30), relative_threshold=0.3, fill_holes_px=0,
+                                   roi_hull=False, dilate_ksize=3, blur_ksize=31, second_blur_ksize=41)
+
+
+def test_bad_rule_message_names_the_choices(overhead, capsys) -> None:
+    folder, _ = overhead
+    with pytest.raises(SystemExit):
+        cli.main(["--image", str(folder / "overhead.png"), "--out", str(folder / "x"), "--method", "mask",
+                  "--sigma-rule", "paper"])
+    assert "controlled options (sigma_rule) apply to method 'controlled' only" in capsys.readouterr().err
+
+
+def test_yaml_records_the_rules_that_made_the_map(overhead, capsys) -> None:
+    folder, scene = overhead
+    x, y, w, h = scene.marker_box
+    out = str(folder / "paper")
+    assert cli.main(["--image", str(folder / "overhead.png"), "--scale", f"roi:{x},{y},{w},{h}", "--map-rule",
+                     "paper", "--sigma-rule", "paper", "-q", "--out", out]) == 0
+    capsys.readouterr()
+    record = read_provenance(out + ".yaml")
+    assert (record["method"], record["map_rule"], record["sigma_rule"]) == ("controlled", "paper", "paper")
+    assert record["scale"].startswith("roi ") and read_map(out + ".yaml").data.shape == (384, 384)

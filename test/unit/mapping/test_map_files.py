@@ -162,3 +162,33 @@ def test_shipped_test_maps_are_the_generator_output(tmp_path):
             fresh = Path(yaml_path[: -len(".yaml")] + suffix).read_bytes()
             shipped = Path(maps_dir, name[: -len(".yaml")] + suffix).read_bytes()
             assert fresh == shipped, f"maps/test/{name}: regenerate with python -m nimblenav.scenes.grids maps/test"
+
+
+def test_provenance_is_recorded_and_the_file_still_loads(tmp_path):
+    grid = np.array([[0, 100], [-1, 0]], dtype=np.int8)
+    record = {"method": "controlled", "map_rule": "paper", "sigma_rule": "paper", "sigma": [7.8, 7.8],
+              "scale": "roi 36x28px = 0.178 m"}
+    _, yaml_path = mf.write_map(str(tmp_path / "m"), grid, 0.05, (1.0, 2.0, 0.0), provenance=record)
+    text = Path(yaml_path).read_text()
+    # map_saver's lines come first, unchanged; the record is one extra top-level mapping, which
+    # map_server (it reads doc["image"], doc["resolution"] ... by name) never looks at.
+    assert text.startswith("image: m.pgm\nresolution: 0.050000\norigin: [1.000000, 2.000000, 0.000000]\n"
+                           "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n\n")
+    assert "\nnimblenav:\n  method: controlled\n  map_rule: paper\n" in text
+    back = mf.read_map(yaml_path)
+    np.testing.assert_array_equal(back.data, grid)
+    assert back.origin == (1.0, 2.0, 0.0) and back.spec.mode == "trinary"
+    assert mf.read_provenance(yaml_path) == record
+    # A map without one (map_saver's, the shipped test maps) has an empty record.
+    _, plain = mf.write_map(str(tmp_path / "plain"), grid, 0.05)
+    assert mf.read_provenance(plain) == {}
+
+
+def test_a_malformed_provenance_is_named(tmp_path):
+    (tmp_path / "m.pgm").write_bytes(b"P5\n1 1\n255\n\xfe")
+    path = write_yaml(tmp_path, "m.pgm")
+    with open(path, "a") as handle:
+        handle.write("nimblenav: [1, 2]\n")
+    assert mf.read_map(path).data.shape == (1, 1)  # map_server's fields are all that a reader needs
+    with pytest.raises(mf.MapFileError, match="'nimblenav' must be a mapping"):
+        mf.read_provenance(path)
