@@ -170,7 +170,9 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: Gener
         summary["map"]["scale_error_pct"] = round(
             100.0 * (generated.scale.m_per_px / image_info["true_m_per_px"] - 1.0), 2)
     truth = image_info.get("true_free")
-    if truth is not None and np.shape(truth) == generated.mask.shape:
+    if truth is not None:
+        truth = truth_at_work_scale(np.asarray(truth, bool), generated.mask.shape, generated.work_scale)
+    if truth is not None:
         union = np.logical_or(truth, generated.mask).sum()
         summary["map"]["free_space_iou"] = round(float(np.logical_and(truth, generated.mask).sum() / union), 4) \
             if union else None
@@ -179,6 +181,16 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: Gener
     summary["succeeded"] = not found
     summary["exit_code"] = EXIT_OK if not found else EXIT_FAILED
     return summary
+
+def truth_at_work_scale(truth: np.ndarray, shape: Tuple[int, ...], factor: int) -> Optional[np.ndarray]:
+    """The ground-truth free mask at the resolution the generator segmented at (``factor``: its
+    ``work_scale``; the frame was reduced by an f x f box mean, dropping the last rows and columns
+    that do not fill a block): each block free where most of it is. None if the shapes cannot match."""
+    if factor > 1:
+        h, w = truth.shape[0] // factor, truth.shape[1] // factor
+        truth = truth[:h * factor, :w * factor].reshape(h, factor, w, factor).mean(axis=(1, 3)) > 0.5
+    return truth if truth.shape == tuple(shape) else None
+
 
 def failures(mission: Optional[MissionSummary], problems: Sequence[str] = (),
              dispatcher_code: Optional[int] = None) -> List[str]:

@@ -20,6 +20,7 @@ from nimblenav.demo.report import (
     headline,
     last_attempts,
     summarise,
+    truth_at_work_scale,
     write_outputs,
 )
 from nimblenav.mapping.map_files import FREE, OccupancyMap
@@ -150,3 +151,12 @@ def test_last_attempt_follows_reassigned_goals():
     assert last["turtle_1"] == ("turtle_0_g0", 1.0, 2.0, "SUCCEEDED")
     assert last["turtle_0"] == ("turtle_0_g1", -1.0, 0.0, "LOST")
     assert last_attempts(None) == {}
+
+
+def test_ground_truth_is_compared_at_the_generators_working_resolution():
+    truth = np.zeros((10, 13), bool)
+    truth[:, :6] = True
+    reduced = truth_at_work_scale(truth, (5, 6), 2)
+    assert reduced.shape == (5, 6) and reduced[:, :3].all() and not reduced[:, 3:].any()
+    assert truth_at_work_scale(truth, (10, 13), 1) is truth
+    assert truth_at_work_scale(truth, (4, 4), 2) is None
