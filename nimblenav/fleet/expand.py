@@ -62,17 +62,23 @@ class ExpandedFleet:
                             "machine": r.machine.address if r.machine else "local"} for r in self.robots]}
 
 
-def write_fleet(out: str, robots: Sequence[Robot], occ: OccupancyMap, map_yaml: str, nav: str = "auto",
+def write_fleet(out: str, robots: Sequence[Robot], occ: Optional[OccupancyMap], map_yaml: str, nav: str = "auto",
                 sim: str = "lite", rviz: bool = False, stage_gui: bool = False, config_dir: str = "",
                 finder: Optional[Callable[[str], bool]] = None, check_installed: bool = True) -> ExpandedFleet:
     """Write ``out`` (launch XML) plus ``<out stem>.rviz`` and, for stage, ``<out stem>.world``,
     for ``robots`` on ``occ`` (the map that ``map_yaml`` holds, already in memory).
 
+    ``map_yaml`` empty (and ``occ`` None): the map is live, served on /map by ``map_generator``
+    from the UAV's captures, so no map server is started; Stage, whose world is a file, refuses it.
+
     ``check_installed``: refuse ``nav:=ros`` / ``sim:=stage`` where their packages are missing
     here (off to write a launch file for another computer).
     """
     check_simulator(sim, finder, check_installed)
-    cfg = FleetConfig(robots=list(robots), map_yaml=os.path.abspath(map_yaml),
+    if not map_yaml and sim == "stage":
+        raise FleetError("sim:=stage builds its world from a map file; with a live map (uav:=) use sim:=lite "
+                         "or sim:=none")
+    cfg = FleetConfig(robots=list(robots), map_yaml=os.path.abspath(map_yaml) if map_yaml else "",
                       nav=resolve_nav(nav, finder, check_installed), sim=sim, rviz=rviz, stage_gui=stage_gui,
                       config_dir=os.path.abspath(config_dir) if config_dir else "", xacro=xacro_command(finder))
     stem = os.path.splitext(os.path.abspath(out))[0]
@@ -81,7 +87,7 @@ def write_fleet(out: str, robots: Sequence[Robot], occ: OccupancyMap, map_yaml: 
     os.makedirs(os.path.dirname(stem) or ".", exist_ok=True)
     prune_old(os.path.dirname(stem))
     atomic_write_text(rviz_path, render_rviz(robots, rviz_layout(occ), sim))
-    if world_path:
+    if world_path and occ is not None:
         atomic_write_text(world_path, render_stage_world(robots, occ, gui=stage_gui))
     atomic_write_text(out, render_fleet_launch(cfg, rviz_path, world_path))
     return ExpandedFleet(os.path.abspath(out), rviz_path, world_path, cfg.nav, sim, cfg.map_yaml, tuple(robots))
@@ -90,13 +96,22 @@ def write_fleet(out: str, robots: Sequence[Robot], occ: OccupancyMap, map_yaml: 
 def expand(out: str, robots_file: str = "", num_robots: int = 2, map_yaml: str = "",
            nav: str = "auto", sim: str = "lite", rviz: bool = False, stage_gui: bool = False,
            config_dir: str = "", finder: Optional[Callable[[str], bool]] = None,
-           check_installed: bool = True) -> Dict[str, Any]:
+           check_installed: bool = True, live_map: bool = False) -> Dict[str, Any]:
     """:func:`write_fleet` from files: the robots file (or ``num_robots`` placed by
     :func:`~nimblenav.fleet.placement.place_robots`) on the map ``map_yaml``.
+
+    ``live_map``: the map comes from the UAV's captures while the fleet runs (``uav:=``): no map
+    file, so the robots file is needed and their poses are not checked against a map.
 
     Returns the ``/nimblenav/fleet`` summary (file names, resolved nav, robots).
     """
     check_simulator(sim, finder, check_installed)
+    if live_map:
+        if not robots_file:
+            raise FleetError("a live map (uav:=) needs a robots file (robots:=...): there is no map yet to "
+                             "place robots on; their rough poses are matched to the markers in the picture")
+        return write_fleet(out, load_robots(robots_file), None, "", nav, sim, rviz, stage_gui, config_dir, finder,
+                           check_installed).summary()
     if not map_yaml:
         raise FleetError("a map YAML is needed (map:=...), or an overhead image (image:=...)")
     occ = read_map(map_yaml)
@@ -122,6 +137,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     p.add_argument("--rviz", default="false", help="include rviz (true/false)")
     p.add_argument("--stage-gui", default="false", help="show stage's window (true/false)")
     p.add_argument("--config-dir", default="", help="navigation YAMLs (default: the package's config/)")
+    p.add_argument("--live-map", default="false",
+                   help="the map is served live from UAV captures (true/false): no map server, --map unused")
     p.add_argument("--check-installed", default="true",
                    help="refuse nav ros / sim stage where they are not installed here (true/false)")
     return p.parse_args(list(argv))
@@ -133,7 +150,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     try:
         summary = expand(args.out, args.robots, args.num_robots, args.map, args.nav, args.sim,
                          as_bool(args.rviz, "--rviz"), as_bool(args.stage_gui, "--stage-gui"), args.config_dir,
-                         check_installed=as_bool(args.check_installed, "--check-installed"))
+                         check_installed=as_bool(args.check_installed, "--check-installed"),
+                         live_map=as_bool(args.live_map, "--live-map"))
     except (FleetError, ValueError) as exc:  # MapFileError is a ValueError
         sys.stderr.write(f"expand_fleet: {exc}\n")
         sys.exit(2)

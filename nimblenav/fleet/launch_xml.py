@@ -59,7 +59,8 @@ def render_fleet_launch(cfg: FleetConfig, rviz_config: str = "", stage_world: st
         if r.machine.user:
             attrs["user"] = r.machine.user
         ET.SubElement(root, "machine", attrs)
-    _include(root, PKG + "/launch/include/map.launch", {"map": cfg.map_yaml, "nav": cfg.nav})
+    if cfg.map_yaml:  # no file: the map is live (map_generator serves /map from each capture)
+        _include(root, PKG + "/launch/include/map.launch", {"map": cfg.map_yaml, "nav": cfg.nav})
     _include(root, PKG + "/launch/include/simulator.launch",
              {"sim": cfg.sim, "map": cfg.map_yaml, "robots": robots_param(cfg.robots),
               "stage_world": stage_world, "stage_gui": str(cfg.stage_gui).lower()})

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import xml.etree.ElementTree as ET
 
 import pytest
 
@@ -35,3 +36,17 @@ def test_cli_exit_code_on_bad_input(tmp_path, capsys) -> None:
         main(["--out", str(tmp_path / "f.launch"), "--map", ROOM, "--sim", "gazebo"])
     assert info.value.code == 2
     assert "sim must be one of" in capsys.readouterr().err
+
+
+def test_a_live_map_starts_no_map_server_and_needs_a_robots_file(tmp_path) -> None:
+    robots = os.path.join(ROOT, "config", "robots", "two.yaml")
+    out = tmp_path / "fleet_live.launch"
+    summary = expand(str(out), robots_file=robots, map_yaml=ROOM, nav="lite", sim="lite", live_map=True,
+                     finder=lambda pkg: False)
+    assert summary["map"] == "" and [r["name"] for r in summary["robots"]] == ["turtle_0", "turtle_1"]
+    files = [os.path.basename(i.get("file")) for i in ET.parse(str(out)).getroot().findall("include")]
+    assert "map.launch" not in files and files.count("robot.launch") == 2
+    with pytest.raises(FleetError, match="needs a robots file"):
+        expand(str(out), map_yaml=ROOM, live_map=True)
+    with pytest.raises(FleetError, match="sim:=stage builds its world from a map file"):
+        expand(str(out), robots_file=robots, sim="stage", live_map=True, finder=lambda pkg: True)
