@@ -37,7 +37,7 @@ if(CATKIN_ENABLE_TESTING)
     message(STATUS "nimblenav: the real navigation stack and stage_ros are installed: "
                    "robot-driving suites run on both stacks")
     foreach(suite multi_turtle dispatcher_own_goals dispatcher_pool dispatcher_obstacle_stack
-                  dispatcher_agent_lost_stack dispatcher_refused_stack)
+                  dispatcher_agent_lost_stack dispatcher_refused_stack map_update)
       add_rostest(test/rostest/${suite}.test ARGS nav:=ros sim:=stage)
     endforeach()
     # The demo end to end on the paper's stack, in an arena without maze walls: in the default

@@ -20,7 +20,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from nimblenav.mission.model import GoalSpec, Mission
+from nimblenav.mission.model import GoalSpec, MapCheck, Mission
 from nimblenav.mission.summary import AgentRecord, MissionSummary
 from nimblenav.mission.tracker import GoalState, GoalTracker, Outcome
 
@@ -162,6 +162,9 @@ class MissionScheduler:
         self._events: List[Dict[str, Any]] = []
         self._costs: Dict[str, Tuple[int, Dict[str, Optional[float]]]] = {}
         self.plan_calls = 0
+        #: The latest map's check and its description, set by :meth:`on_map_change`.
+        self.map_check: Optional[MapCheck] = None
+        self.map_label = ""
 
     # ----------------------------------------------------------------------------- queries
     @property
@@ -256,6 +259,41 @@ class MissionScheduler:
             self._set_idle(info, self.clock())
             self._event("agent_free", agent=agent)
 
+    def on_map_change(self, check: MapCheck, source: str = "map") -> List[str]:
+        """A new map replaced the old one: fail the pending goals it refuses; returns their ids.
+
+        ``check`` refuses goals in the new map's obstacles or off it (see ``model.grid_check``).
+        A goal waiting for an agent that the new map refuses fails at once with a text naming the
+        map change, instead of being sent where move_base can only abort it after its patience
+        and recoveries. Running goals are left to move_base: each replans on the new map, and one
+        it cannot reach ends ABORTED as usual; from then on the check is also applied to a goal
+        that goes back to waiting (:meth:`_finish`), so it fails with the map's reason rather
+        than being retried. Cached plan costs are dropped: they were planned on the old map.
+        """
+        now = self.clock()
+        self.map_check = check
+        self.map_label = f"the new map (from {source}, received at t={self._elapsed():.1f} s of the mission)"
+        self._costs.clear()
+        failed = [t.goal_id for t in self.trackers.values()
+                  if t.state is GoalState.PENDING and self._map_refuses(t, now)]
+        running = [a.goal_id for a in self.agents.values() if a.status is AgentStatus.BUSY and a.goal_id]
+        self._event("map_changed", source=source, goals_failed=failed, running=running)
+        if self.started_at is not None and all(t.terminal for t in self.trackers.values()):
+            self._finish_mission(now)
+        return failed
+
+    def _map_refuses(self, tracker: GoalTracker, now: float) -> bool:
+        """Fail a waiting goal the latest map refuses (event and reason); True if it failed."""
+        if self.map_check is None:
+            return False
+        reason = self.map_check(tracker.spec.x, tracker.spec.y)
+        if not reason:
+            return False
+        text = f"{self.map_label} puts this goal out of reach: {reason}"
+        tracker.fail(now, Outcome.MAP_CHANGED, text)
+        self._event("goal_failed", goal=tracker.goal_id, outcome=Outcome.MAP_CHANGED.value, text=text)
+        return True
+
     def stop(self, reason: str) -> List[CancelGoal]:
         """End the mission now: every unfinished goal is cancelled; returns the cancels to send."""
         now = self.clock()
@@ -335,6 +373,8 @@ class MissionScheduler:
         state = tracker.finish(outcome, text, now, self.live_agents(), self.mission.reassign_waypoints)
         self._event("attempt_end", goal=tracker.goal_id, agent=info.name, outcome=outcome.value,
                     text=text, state=state.value, attempt=tracker.attempts[-1].number)
+        if state is GoalState.PENDING and self._map_refuses(tracker, now):
+            return  # no retry: the map that made the try fail still stands
         if state is GoalState.FAILED:
             self._event("goal_failed", goal=tracker.goal_id, outcome=outcome.value, text=text)
         elif state is GoalState.PENDING and tracker.pinned is None and tracker.spec.agent == info.name:

@@ -40,6 +40,7 @@ class Outcome(str, Enum):
     AGENT_LOST = "AGENT_LOST"    # the agent's move_base disappeared
     CANCELLED = "CANCELLED"      # the mission was stopped
     NO_AGENT = "NO_AGENT"        # never tried: no live agent could take it
+    MAP_CHANGED = "MAP_CHANGED"  # a new map put it in an obstacle or off the map
 
 
 # actionlib_msgs/GoalStatus values -> outcome; PENDING/ACTIVE/... are not terminal.

@@ -205,11 +205,14 @@ class Costmap:
 
     # ------------------------------------------------------------------ layers
     def set_static_map(self, data: np.ndarray, width: int, height: int, resolution: float,
-                       origin: Tuple[float, float]) -> None:
-        """Load an OccupancyGrid (row-major data) into the static layer.
+                       origin: Tuple[float, float]) -> bool:
+        """Load an OccupancyGrid (row-major data) into the static layer, replacing any earlier map.
 
         A non-rolling costmap takes the map's size, resolution and origin (StaticLayer::incomingMap
-        -> resizeMap); a rolling one samples the map into its own window.
+        -> resizeMap); a rolling one samples the map into its own window. As in incomingMap, the
+        master grid (and with it the obstacle layer's marks) is reallocated only when the size,
+        resolution or origin differ; a new map of the same geometry just overwrites the static
+        layer. Returns True when the master grid was resized.
         """
         grid = np.asarray(data).reshape(height, width)
         if resolution <= 0:
@@ -219,11 +222,15 @@ class Costmap:
                                          p.lethal_cost_threshold, p.trinary_costmap)
         self.static_origin = (float(origin[0]), float(origin[1]))
         self.static_resolution = float(resolution)
-        if not p.rolling_window:
-            self.resolution = float(resolution)
+        resized = False
+        if not p.rolling_window and ((self.width, self.height, self.resolution, self.origin)
+                                     != (width, height, self.static_resolution, self.static_origin)):
+            self.resolution = self.static_resolution
             self.origin = self.static_origin
             self._alloc(width, height)
+            resized = True
         self.update_full()
+        return resized
 
     def _static_window(self, r0: int, r1: int, c0: int, c1: int) -> Optional[np.ndarray]:
         """Static costs for master cells [r0:r1, c0:c1] (NO_INFORMATION outside the map)."""

@@ -105,6 +105,19 @@ class Executive:
         self.planning_retries = 0
         self.last_plan_time = -math.inf
 
+    def map_changed(self) -> None:
+        """A new static map arrived: make the next cycle's planning run at once.
+
+        With ``planner_frequency > 0`` move_base replans periodically against the global costmap,
+        which already holds the new map; this only moves that replanning to the next cycle
+        instead of up to ``1 / planner_frequency`` later. With ``planner_frequency <= 0`` the
+        real planner thread sleeps while controlling, so nothing changes (as in move_base.cpp).
+        A replan that fails while controlling keeps the old plan, as in the C++; a goal the
+        new map makes unreachable is then aborted once the controller gives up and the
+        planner's patience and the recoveries are spent (the usual failure texts).
+        """
+        self.last_plan_time = -math.inf
+
     def reset(self) -> None:
         """resetState: back to planning, zero velocity."""
         self.state = PLANNING

@@ -28,6 +28,10 @@ ROS Parameters:
         long (hung). Kept long, because an overloaded machine delays status messages.
     ~map_topic (str, "/map"), ~map_wait_s (float, 10.0), ~check_map (bool, true): refuse goals
         off the map; ~refuse_occupied (bool, false): also refuse goals in occupied cells.
+        With ~check_map the topic stays subscribed: a new map (a new capture from map_generator)
+        is logged, and every goal still waiting that it puts in an occupied cell or off the map
+        fails at once (result MAP_CHANGED, the text naming the map and when it came); running
+        goals are replanned by move_base on the new map and end through its result as usual.
     ~rate_hz (float, 10.0), ~cancel_wait_s (float, 2.0), ~mission_timeout_s (float, 0 = none).
     ~summary_file (str, ""): write the summary there (.json or .csv).
     ~one_shot (bool, true): exit when the mission ends; exit code 0 = every goal succeeded,
@@ -56,6 +60,7 @@ from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Tuple
 
 import actionlib
+import numpy as np
 import rospy
 import tf2_ros
 import yaml
@@ -160,6 +165,13 @@ def map_check_from_msg(msg: OccupancyGrid, refuse_occupied: bool) -> MapCheck:
     return grid_check(grid, msg.info.resolution, origin, refuse_occupied=refuse_occupied)
 
 
+def map_key(msg: OccupancyGrid) -> Tuple[Any, ...]:
+    """What makes two maps the same map: geometry and cells (not the stamps, which a re-send may renew)."""
+    info = msg.info
+    origin = info.origin.position
+    return (info.width, info.height, info.resolution, origin.x, origin.y, bytes(np.asarray(msg.data, np.int8)))
+
+
 def goal_message(goal: GoalSpec, frame_id: str, stamp: Optional[rospy.Time] = None) -> MoveBaseGoal:
     """A MoveBaseGoal in ``frame_id`` with the goal's normalised yaw quaternion, stamped now.
 
@@ -201,9 +213,11 @@ class Agent:
 class GoalDispatcher:
     """The node: mission in, goals out, summary at the end."""
 
-    def __init__(self, cfg: DispatcherConfig, mission: Mission) -> None:
+    def __init__(self, cfg: DispatcherConfig, mission: Mission, first_map: Optional[OccupancyGrid] = None) -> None:
         self.cfg = cfg
         self.mission = mission
+        # the map the mission was checked against: the latched copy the subscriber gets first is no change
+        self._map_key = map_key(first_map) if first_map is not None else None
         self.events: queue.Queue = queue.Queue()
         self.progress_pub = rospy.Publisher("~progress", String, queue_size=100, latch=True)
         self.summary_pub = rospy.Publisher("~summary", String, queue_size=1, latch=True)
@@ -220,7 +234,28 @@ class GoalDispatcher:
             config=SchedulerConfig(plan_candidates=cfg.plan_candidates, cancel_wait_s=cfg.cancel_wait_s,
                                    mission_timeout_s=cfg.mission_timeout_s))
         self.lock = threading.Lock()
+        self.map_sub = (rospy.Subscriber(cfg.map_topic, OccupancyGrid, self._on_map, queue_size=1, buff_size=2 ** 24)
+                        if cfg.check_map else None)
         rospy.on_shutdown(self.shutdown)
+
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        """A map on ~map_topic: if it differs from the last one, queue its check for the main loop."""
+        key = map_key(msg)
+        if key == self._map_key:
+            return
+        first = self._map_key is None
+        self._map_key = key
+        if first:
+            return  # no mission map to compare with (not expected with ~check_map)
+        try:
+            check = map_check_from_msg(msg, refuse_occupied=True)
+        except ValueError as exc:
+            rospy.logerr("ignoring a bad map on %s: %s", self.cfg.map_topic, exc)
+            return
+        info = msg.info
+        described = (f"{info.width} x {info.height} cells at {info.resolution:g} m/cell, origin "
+                     f"({info.origin.position.x:g}, {info.origin.position.y:g})")
+        self.events.put(("map", "", 0, check, described))
 
     # --------------------------------------------------------------------- positions and costs
     def pose_xy(self, agent: Agent) -> Optional[Tuple[float, float]]:
@@ -331,6 +366,14 @@ class GoalDispatcher:
                 kind, name, token, *rest = self.events.get_nowait()
             except queue.Empty:
                 return
+            if kind == "map":
+                check, described = rest
+                rospy.logwarn("the map on %s changed (%s): re-checking the goals still waiting", self.cfg.map_topic,
+                              described)
+                failed = self.scheduler.on_map_change(check, self.cfg.map_topic)
+                if failed:
+                    rospy.logwarn("the new map makes goal(s) %s unreachable: failed", ", ".join(failed))
+                continue
             if kind == "feedback":
                 self.agents[name].last_xy = (rest[0], rest[1])
                 self.scheduler.on_feedback(name, token, rest[0], rest[1])
@@ -466,9 +509,13 @@ def _event_text(event: Dict[str, Any]) -> str:
     return f"[{event.get('t', 0):.1f} s] {event.get('event')} {fields}"
 
 
-def read_mission(cfg: DispatcherConfig) -> Mission:
-    """Load and validate the mission named by the parameters (MissionError if refused)."""
+def read_mission(cfg: DispatcherConfig) -> Tuple[Mission, Optional[OccupancyGrid]]:
+    """Load and validate the mission named by the parameters (MissionError if refused).
+
+    Returns the mission and the map it was checked against (None without ~check_map).
+    """
     map_check = None
+    msg = None
     if cfg.check_map:
         try:
             msg = rospy.wait_for_message(cfg.map_topic, OccupancyGrid, timeout=cfg.map_wait_s)
@@ -479,15 +526,15 @@ def read_mission(cfg: DispatcherConfig) -> Mission:
         map_check = map_check_from_msg(msg, cfg.refuse_occupied)
     agents = list(cfg.agents) if cfg.agents else None
     if cfg.mission:
-        return load_mission(cfg.mission, agents, map_check)
+        return load_mission(cfg.mission, agents, map_check), msg
     if isinstance(cfg.mission_yaml, dict):
-        return parse_mission(cfg.mission_yaml, agents, map_check, "~mission_yaml")
+        return parse_mission(cfg.mission_yaml, agents, map_check, "~mission_yaml"), msg
     if isinstance(cfg.mission_yaml, str) and cfg.mission_yaml.strip():
         try:
             data = yaml.safe_load(cfg.mission_yaml)
         except yaml.YAMLError as exc:
             raise MissionError([f"not valid YAML: {exc}"], "~mission_yaml") from exc
-        return parse_mission(data, agents, map_check, "~mission_yaml")
+        return parse_mission(data, agents, map_check, "~mission_yaml"), msg
     raise MissionError(["no mission: set ~mission (a YAML file) or ~mission_yaml"], rospy.get_name())
 
 
@@ -509,14 +556,14 @@ def main() -> None:
     rospy.init_node("goal_dispatcher")
     cfg = load_config()
     try:
-        mission = read_mission(cfg)
+        mission, first_map = read_mission(cfg)
     except MissionError as error:
         refuse(cfg, error)
         code = EXIT_REFUSED
     else:
         rospy.loginfo("mission %s from %s: %d goal(s) for %s", mission.name, mission.source,
                       len(mission.goals), ", ".join(mission.agents))
-        node = GoalDispatcher(cfg, mission)
+        node = GoalDispatcher(cfg, mission, first_map)
         code = node.run()
     if not cfg.one_shot and not rospy.is_shutdown():
         rospy.spin()

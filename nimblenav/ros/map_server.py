@@ -65,23 +65,38 @@ def load_from_args(args: List[str], config: MapServerConfig) -> OccupancyMap:
 
 
 class MapServer:
-    """Holds the current map and answers for it; ``change_map`` swaps it atomically."""
+    """map_server's interface for one map that may be replaced: reusable by any map source.
 
-    def __init__(self, occ: OccupancyMap, frame_id: str) -> None:
+    Publishes latched ``map`` and ``map_metadata`` and serves ``static_map`` (nav_msgs/GetMap),
+    all relative to the node's namespace as the real node's; ``change_map`` (nav_msgs/LoadMap)
+    when ``change_map`` is true. :meth:`publish` may be called again with a new map: the latched
+    messages and the service answer are replaced together, so every subscriber (costmaps, the
+    simulator, the dispatcher) gets the new map and a late one gets only the newest. Without a
+    first map nothing is published and ``static_map`` is advertised only once one is, as the real
+    node offers it only after loading (callers such as amcl wait for the service).
+    """
+
+    def __init__(self, occ: Optional[OccupancyMap], frame_id: str, change_map: bool = True) -> None:
         self.frame_id = frame_id
         self.map_pub = rospy.Publisher("map", OccupancyGrid, queue_size=1, latch=True)
         self.meta_pub = rospy.Publisher("map_metadata", MapMetaData, queue_size=1, latch=True)
         self.msg: Optional[OccupancyGrid] = None
-        self._publish(occ)
-        rospy.Service("static_map", GetMap, self._static_map)
-        rospy.Service("change_map", LoadMap, self._change_map)
+        self._service: Optional[rospy.Service] = None
+        if occ is not None:
+            self.publish(occ)
+        if change_map:
+            rospy.Service("change_map", LoadMap, self._change_map)
 
-    def _publish(self, occ: OccupancyMap) -> None:
-        msg = occupancy_map_to_msg(occ, self.frame_id)
-        self.msg = msg
+    def publish(self, occ: OccupancyMap, stamp: Optional[rospy.Time] = None) -> OccupancyGrid:
+        """Serve ``occ`` from now on (replacing any earlier map); returns the message sent."""
+        msg = occupancy_map_to_msg(occ, self.frame_id, stamp)
+        self.msg = msg  # one reference swap: static_map answers the old or the new map, whole
         rospy.loginfo("Read a %d X %d map @ %.3f m/cell", occ.width, occ.height, occ.resolution)
         self.meta_pub.publish(msg.info)
         self.map_pub.publish(msg)
+        if self._service is None:
+            self._service = rospy.Service("static_map", GetMap, self._static_map)
+        return msg
 
     def _static_map(self, _req) -> GetMapResponse:
         rospy.loginfo("Sending map")
@@ -94,8 +109,7 @@ class MapServer:
         except MapFileError as exc:
             rospy.logerr("Could not load the map: %s", exc)
             return LoadMapResponse(result=LoadMapResponse.RESULT_UNDEFINED_FAILURE)
-        self._publish(occ)
-        return LoadMapResponse(map=self.msg, result=LoadMapResponse.RESULT_SUCCESS)
+        return LoadMapResponse(map=self.publish(occ), result=LoadMapResponse.RESULT_SUCCESS)
 
 
 def wait_for_valid_time() -> None:

@@ -17,6 +17,7 @@ algorithms live in nimblenav.nav; this module only moves messages.
 """
 from __future__ import annotations
 
+import copy
 import math
 import threading
 import time
@@ -74,18 +75,39 @@ class CostmapROS:
             self.timers.append(rospy.Timer(rospy.Duration(1.0 / self.p.publish_frequency), self._publish))
 
     def on_map(self, msg: OccupancyGrid) -> None:
+        """StaticLayer::incomingMap: every new map replaces the last (unless ``first_map_only``).
+
+        The size, resolution and origin may change (a new capture); the executive is told, so
+        the current goal is replanned on the new map at the next cycle.
+        """
         if self.map_received and self.p.first_map_only:
             return
         info = msg.info
         try:
             grid = grid_from_msg(msg)
             with self.lock:
-                self.costmap.set_static_map(grid, info.width, info.height,
-                                            info.resolution, (info.origin.position.x, info.origin.position.y))
+                resized = self.costmap.set_static_map(grid, info.width, info.height, info.resolution,
+                                                      (info.origin.position.x, info.origin.position.y))
         except ValueError as err:
             rospy.logerr("%s: ignoring map: %s", self.p.name, err)
             return
+        if self.map_received:
+            if resized:
+                rospy.loginfo("%s: Resizing costmap to %d X %d at %f m/pix", self.p.name, info.width, info.height,
+                              info.resolution)
+            rospy.loginfo("%s: new static map (%d X %d at %f m/pix) replaces the previous one", self.p.name,
+                          info.width, info.height, info.resolution)
+            self.node.executive.map_changed()
         self.map_received = True
+
+    def snapshot(self) -> Tuple[Costmap, np.ndarray]:
+        """The costmap's geometry and a copy of its costs, taken together under the lock.
+
+        A new map may resize the grid while a plan is made outside the lock; the shallow copy
+        keeps the origin, resolution and size that belong to the copied costs.
+        """
+        with self.lock:
+            return copy.copy(self.costmap), self.costmap.costs.copy()
 
     def on_scan(self, source: ObservationSourceParams, msg: LaserScan) -> None:
         now = rospy.get_time()
@@ -341,9 +363,8 @@ class MoveBaseNode(ex.Backend):
         if start is None:
             rospy.logwarn_throttle(1.0, "Unable to get starting pose of robot, unable to create global plan")
             return None
-        with self.global_cm.lock:
-            costs = self.global_cm.costmap.costs.copy()
-        result = self.planner.make_plan(self.global_cm.costmap, start, goal, costs)
+        costmap, costs = self.global_cm.snapshot()
+        result = self.planner.make_plan(costmap, start, goal, costs)
         if not result.ok:
             rospy.logwarn_throttle(1.0, result.reason)
             return None
@@ -525,9 +546,7 @@ class MoveBaseNode(ex.Backend):
             rospy.logerr("The goal pose passed to this planner must be in the %s frame.  It is instead in "
                          "the %s frame.", frame, req.goal.header.frame_id)
             return GetPlanResponse()
-        cm = self.global_cm.costmap
-        with self.global_cm.lock:
-            costs = cm.costs.copy()
+        cm, costs = self.global_cm.snapshot()
         robot = self.robot_pose()
         if self.p.make_plan_clear_costmap and robot is not None:
             # clearCostmapWindows: the planner sees a window of 2 x clearing_radius around the robot as free
@@ -546,9 +565,8 @@ class MoveBaseNode(ex.Backend):
     def _navfn_make_plan_service(self, req):
         frame = self.p.global_costmap.global_frame
         goal, start = pose_to_pose2d(req.goal.pose), pose_to_pose2d(req.start.pose)
-        with self.global_cm.lock:
-            costs = self.global_cm.costmap.costs.copy()
-        result = self.planner.make_plan(self.global_cm.costmap, start, goal, costs)
+        costmap, costs = self.global_cm.snapshot()
+        result = self.planner.make_plan(costmap, start, goal, costs)
         return GetPlanResponse(plan=path_msg(result.poses, frame, rospy.Time.now()))
 
     def _clear_costmaps_service(self, _req):

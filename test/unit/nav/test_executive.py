@@ -144,3 +144,48 @@ def test_stale_sensors_keep_the_goal_active_with_zero_velocity() -> None:
     for i in range(100):
         assert e.cycle(i * 0.05) is None
     assert set(b.cmds) == {(0.0, 0.0)}
+
+
+class CountingBackend(FakeBackend):
+    """Counts the plans asked for."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.plans = 0
+
+    def make_plan(self):
+        self.plans += 1
+        return super().make_plan()
+
+
+def test_a_new_map_is_planned_on_at_the_next_cycle() -> None:
+    # issue 17: with planner_frequency 1 Hz the plan is next due a second later; a new map
+    # moves that replanning to the very next cycle.
+    b = CountingBackend()
+    e = ex.Executive(defaults(planner_frequency=1.0), b, [])
+    e.new_goal(0.0)
+    e.cycle(0.0)
+    assert e.state == ex.CONTROLLING and b.plans == 1
+    e.cycle(0.1)
+    assert b.plans == 1  # not due yet
+    e.map_changed()
+    e.cycle(0.2)
+    assert b.plans == 2
+
+
+def test_a_goal_the_new_map_blocks_aborts_with_the_usual_failure() -> None:
+    # After the map change no plan comes and the controller cannot follow the old one either
+    # (the obstacle is real): the usual patience, recoveries, then "Failed to find a valid plan".
+    b = CountingBackend()
+    b.reached_after = None
+    e = ex.Executive(defaults(planner_frequency=5.0), b, [r.name for r in defaults().recovery_behaviors])
+    e.new_goal(0.0)
+    assert e.cycle(0.0) is None and e.state == ex.CONTROLLING
+    b.plan_ok = b.control_ok = False
+    e.map_changed()
+    out = None
+    while out is None and b.t < 200.0:
+        b.t += 0.1
+        out = e.cycle(b.t)
+    assert out == ("ABORTED", ex.TEXT_NO_PLAN)
+    assert [name for _, name in b.recoveries] == [r.name for r in defaults().recovery_behaviors]
