@@ -1,8 +1,11 @@
-"""map_generator: the UAV's overhead picture becomes the fleet's map (files + OccupancyGrid).
+"""map_generator: the UAV's overhead picture becomes the fleet's map (files + a served map).
 
 A thin adapter around :func:`nimblenav.mapping.generator.generate_map`: read the parameters
 once, take a picture from a file or the camera topic, write ``<output>.pgm`` / ``<output>.yaml``
-and publish the grid latched, so that a map_server (or anyone) can use it.
+(each atomically) and serve the map with map_server's interface (latched ``map`` and
+``map_metadata``, the ``static_map`` service: :class:`nimblenav.ros.map_server.MapServer`), so the
+robots use it directly. Each new capture replaces the served map for every subscriber: the
+costmaps' static layers, the simulator and the goal dispatcher take it while the robots drive.
 
 ROS Parameters (private):
     ~method (str, "controlled"): controlled | unet | mask (see the generator).
@@ -24,7 +27,15 @@ ROS Parameters (private):
     ~image_topic (str, "image"): sensor_msgs/Image topic; ``<image_topic>/compressed`` is
         subscribed as sensor_msgs/CompressedImage too.
     ~once (bool, false): stop listening to the topic after the first map made.
-    ~map_topic (str, "~map"): where the OccupancyGrid goes.
+    ~serve_map (bool, true): serve with map_server's interface (``map``, ``map_metadata``,
+        ``static_map``, relative to the node's namespace and remappable, as map_server's); false
+        when a map_server serves the written files instead.
+    ~map_topic (str, "~map"): a second latched copy of the grid (skipped when it resolves to the
+        served ``map``).
+    ~gsd_topic (str, ""): e.g. "/uav_bridge/gsd" (std_msgs/Float64, m/px, latched by uav_bridge
+        with each ~image): every topic frame is scaled ``mpp:<gsd>`` with the GSD of its capture,
+        instead of ~scale; a frame arriving with no GSD yet, or one that is not a positive number,
+        is refused (status "refused: ..."), the previous map stays. Empty = ~scale for every frame.
     ~frame_id (str, "map"): the grid's header frame.
     ~work_px_per_cell (float, 10.0): frames finer than this many pixels per map cell are reduced
         (an integer box mean) before segmentation; 0 = always full resolution.
@@ -36,19 +47,27 @@ ROS Parameters (private):
 Subscribers:
     <image_topic> (sensor_msgs/Image): bgr8, rgb8, bgra8, rgba8 or mono8; others are refused.
     <image_topic>/compressed (sensor_msgs/CompressedImage): anything OpenCV decodes.
+    <gsd_topic> (std_msgs/Float64): the capture's ground sample distance, when ~gsd_topic is set.
 
 Publishers:
+    map (nav_msgs/OccupancyGrid, latched), map_metadata (nav_msgs/MapMetaData, latched): the
+        last map made (with ~serve_map); nothing before the first.
     <map_topic> (nav_msgs/OccupancyGrid, latched): the last map made.
     ~status (std_msgs/String, latched): "waiting: ...", "ok: <summary>", "refused: <reason>" (over
-        ~max_pixels) or "error: <reason>" (bad frame, timeout).
+        ~max_pixels, no GSD) or "error: <reason>" (bad frame, timeout).
+
+Services:
+    static_map (nav_msgs/GetMap): the last map made (with ~serve_map), advertised once there is one.
 
 Pictures are processed on a worker thread through a one-slot queue (a newer picture replaces
 one not yet started), so callbacks never block; a bad picture logs an error, sets the status
-and the node keeps running. A refused or timed-out frame leaves the previous map (files and the
-latched grid) as it was (:mod:`nimblenav.mapping.budget`).
+and the node keeps running. A refused or timed-out frame leaves the previous map (files, the
+latched grids and static_map's answer) as it was (:mod:`nimblenav.mapping.budget`).
 """
 from __future__ import annotations
 
+import dataclasses
+import math
 import threading
 from dataclasses import dataclass
 from typing import Any, Callable, Optional, Tuple
@@ -56,7 +75,7 @@ from typing import Any, Callable, Optional, Tuple
 import rospy
 from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import CompressedImage, Image
-from std_msgs.msg import String
+from std_msgs.msg import Float64, String
 
 from nimblenav.mapping.budget import (
     DEFAULT_MAX_PIXELS,
@@ -68,7 +87,11 @@ from nimblenav.mapping.budget import (
 )
 from nimblenav.mapping.generator import DEFAULT_WORK_PX_PER_CELL, GeneratedMap, GeneratorConfig, load_image
 from nimblenav.mapping.map_files import OccupancyMap
+from nimblenav.ros.map_server import MapServer
 from nimblenav.ros.msg_conv import image_from_compressed_msg, image_from_msg, occupancy_map_to_msg
+
+#: What :meth:`MapGeneratorNode._capture_scale` returns for a frame it refused.
+_REFUSED = "refused"
 
 
 @dataclass(frozen=True)
@@ -84,6 +107,8 @@ class NodeConfig:
     map_topic: str
     frame_id: str
     budget: FrameBudget = FrameBudget()
+    serve_map: bool = True
+    gsd_topic: str = ""
 
 
 def _origin_param(value: Any) -> Any:
@@ -116,7 +141,8 @@ def load_config() -> NodeConfig:
     return NodeConfig(generator=generator, output=str(p("~output", "")), debug_dir=str(p("~debug_dir", "")),
                       image_file=str(p("~image_file", "")), image_topic=str(p("~image_topic", "image")),
                       once=bool(p("~once", False)), map_topic=str(p("~map_topic", "~map")),
-                      frame_id=str(p("~frame_id", "map")), budget=budget)
+                      frame_id=str(p("~frame_id", "map")), budget=budget,
+                      serve_map=bool(p("~serve_map", True)), gsd_topic=str(p("~gsd_topic", "")))
 
 
 class LatestSlot:
@@ -124,15 +150,16 @@ class LatestSlot:
 
     def __init__(self) -> None:
         self._cond = threading.Condition()
-        self._item: Optional[Tuple[str, Callable[[], Any]]] = None
+        self._item: Optional[Tuple[str, Callable[[], Any], Optional[str]]] = None
         self._stopped = False
 
-    def put(self, label: str, decode: Callable[[], Any]) -> None:
+    def put(self, label: str, decode: Callable[[], Any], scale: Optional[str] = None) -> None:
+        """Queue a frame (``scale``: the frame's own scale source, e.g. ``mpp:<gsd>``; None = ~scale)."""
         with self._cond:
-            self._item = (label, decode)
+            self._item = (label, decode, scale)
             self._cond.notify()
 
-    def get(self) -> Optional[Tuple[str, Callable[[], Any]]]:
+    def get(self) -> Optional[Tuple[str, Callable[[], Any], Optional[str]]]:
         with self._cond:
             while self._item is None and not self._stopped:
                 self._cond.wait(0.5)
@@ -150,8 +177,15 @@ class MapGeneratorNode:
 
     def __init__(self, config: NodeConfig) -> None:
         self.config = config
-        self.map_pub = rospy.Publisher(config.map_topic, OccupancyGrid, queue_size=1, latch=True)
+        # map_server's interface (latched map, map_metadata, static_map), shared with map_server
+        self.server = MapServer(None, config.frame_id, change_map=False) if config.serve_map else None
+        self.map_pub: Optional[rospy.Publisher] = None
+        if not (self.server is not None and rospy.resolve_name(config.map_topic) == rospy.resolve_name("map")):
+            self.map_pub = rospy.Publisher(config.map_topic, OccupancyGrid, queue_size=1, latch=True)
         self.status_pub = rospy.Publisher("~status", String, queue_size=1, latch=True)
+        self.gsd: Optional[float] = None  # the latest capture's m/px from ~gsd_topic
+        if config.gsd_topic:
+            rospy.Subscriber(config.gsd_topic, Float64, self._on_gsd, queue_size=1)
         self.slot = LatestSlot()
         self.maps_made = 0
         self.subscribers = []
@@ -172,13 +206,38 @@ class MapGeneratorNode:
         # Decoding happens on the worker, so a bad frame is reported like any other failure;
         # an oversized one is refused here, before its pixels are touched.
         label = f"Image {msg.width}x{msg.height} {msg.encoding}"
-        if self._admit(label, (msg.width, msg.height)):
-            self.slot.put(label, lambda: image_from_msg(msg))
+        scale = self._capture_scale(label)
+        if scale != _REFUSED and self._admit(label, (msg.width, msg.height)):
+            self.slot.put(label, lambda: image_from_msg(msg), scale)
 
     def _on_compressed(self, msg: CompressedImage) -> None:
         label = f"CompressedImage {msg.format or '?'} {len(msg.data)} bytes"
-        if self._admit(label, encoded_size(msg.data)):
-            self.slot.put(label, lambda: image_from_compressed_msg(msg))
+        scale = self._capture_scale(label)
+        if scale != _REFUSED and self._admit(label, encoded_size(msg.data)):
+            self.slot.put(label, lambda: image_from_compressed_msg(msg), scale)
+
+    def _on_gsd(self, msg: Float64) -> None:
+        self.gsd = float(msg.data)
+
+    def _capture_scale(self, label: str) -> Optional[str]:
+        """The frame's scale from ~gsd_topic (``mpp:<gsd>``), None without one, or _REFUSED.
+
+        uav_bridge publishes a capture's GSD just before its image, both latched, so the GSD at
+        hand when the frame arrives is the one that came with it. A frame without a usable GSD is
+        refused (status set, the previous map stays): ~scale was not meant for it.
+        """
+        topic = self.config.gsd_topic
+        if not topic:
+            return None
+        gsd = self.gsd
+        if gsd is None:
+            problem = f"no ground sample distance received on {rospy.resolve_name(topic)} (std_msgs/Float64, m/px)"
+        elif not (math.isfinite(gsd) and gsd > 0):
+            problem = f"the ground sample distance {gsd!r} m/px from {rospy.resolve_name(topic)} is not positive"
+        else:
+            return f"mpp:{gsd!r}"
+        self._refused(label, ValueError(problem + ", so the frame cannot be scaled"))
+        return _REFUSED
 
     def _admit(self, label: str, size: Optional[Tuple[int, int]]) -> bool:
         """False (logged, status set) when the frame's known size is over ``~max_pixels``."""
@@ -202,12 +261,17 @@ class MapGeneratorNode:
                 return
             self.process(*item)
 
-    def process(self, label: str, decode: Callable[[], Any]) -> Optional[GeneratedMap]:
-        """Decode, generate, write and publish; on any error log it, set the status, carry on."""
+    def process(self, label: str, decode: Callable[[], Any], scale: Optional[str] = None) -> Optional[GeneratedMap]:
+        """Decode, generate, write and serve; on any error log it, set the status, carry on.
+
+        ``scale`` replaces ``~scale`` for this frame (its own GSD). The files are written (each
+        atomically) before the map is served, so a reader of the new /map finds the new files.
+        """
         cfg = self.config
+        generator = cfg.generator if scale is None else dataclasses.replace(cfg.generator, scale=scale)
         try:
             image = decode()
-            result = run_bounded(image, cfg.generator, cfg.output or None, debug_dir=cfg.debug_dir or None,
+            result = run_bounded(image, generator, cfg.output or None, debug_dir=cfg.debug_dir or None,
                                  budget=cfg.budget)
         except FrameRefusedError as exc:
             self._refused(label, exc)
@@ -218,7 +282,12 @@ class MapGeneratorNode:
             return None
         scaled = result.scaled
         occ = OccupancyMap(data=scaled.grid, resolution=scaled.resolution, origin=scaled.origin)
-        self.map_pub.publish(occupancy_map_to_msg(occ, cfg.frame_id))
+        if self.server is not None:
+            msg = self.server.publish(occ)  # replaces the last map for every subscriber
+        else:
+            msg = occupancy_map_to_msg(occ, cfg.frame_id)
+        if self.map_pub is not None:
+            self.map_pub.publish(msg)
         self.maps_made += 1
         if not cfg.output:
             rospy.logwarn_once("map_generator: ~output is empty, so no map files are written")
