@@ -11,6 +11,12 @@ ROS Parameters (private):
     ~method (str, "controlled"): controlled | unet | mask (see the generator).
     ~checkpoint (str, ""): U-Net weights (method unet).
     ~fast (bool, false): the controlled pipeline's fast path.
+    ~map_rule (str, "refined"): refined | paper (the paper's literal Otsu map); method controlled.
+    ~sigma_rule (str, "opencv"): opencv (σ 8.6 for 55, what the paper's code ran) | paper (7.8).
+    ~sigma, ~roi_mode, ~roi_point ([x, y] or "x,y"), ~relative_threshold, ~fill_holes_px,
+        ~roi_hull, ~dilate_ksize, ~blur_ksize, ~second_blur_ksize: the other ControlledParams of
+        nimblenav.segmentation.controlled under their own names (unset = the pipeline's default;
+        set with another method = a bad parameter). The map YAML records them under nimblenav:.
     ~scale (str, "auto"): auto | roi:X,Y,W,H | gsd:ALT_M,FOCAL_PX | gsd:ALT_M,FOCAL_MM,SENSOR_MM | mpp:V.
     ~robot_size (float, 0.178): the robot's longest side (m) for roi/auto scales.
     ~resolution (float, 0.05): m/cell.
@@ -85,7 +91,14 @@ from nimblenav.mapping.budget import (
     encoded_size,
     run_bounded,
 )
-from nimblenav.mapping.generator import DEFAULT_WORK_PX_PER_CELL, GeneratedMap, GeneratorConfig, load_image
+from nimblenav.mapping.generator import (
+    CONTROLLED_OPTIONS,
+    DEFAULT_WORK_PX_PER_CELL,
+    GeneratedMap,
+    GeneratorConfig,
+    controlled_params,
+    load_image,
+)
 from nimblenav.mapping.map_files import OccupancyMap
 from nimblenav.ros.map_server import MapServer
 from nimblenav.ros.msg_conv import image_from_compressed_msg, image_from_msg, occupancy_map_to_msg
@@ -135,6 +148,9 @@ def load_config() -> NodeConfig:
         fast=bool(p("~fast", False)),
         image_format=str(p("~image_format", "pgm")),
         work_px_per_cell=float(p("~work_px_per_cell", DEFAULT_WORK_PX_PER_CELL)),
+        # Only the parameters that are set: the rest keep ControlledParams' defaults.
+        controlled=controlled_params({name: p("~" + name) for name in CONTROLLED_OPTIONS
+                                      if rospy.has_param("~" + name)}),
     )
     budget = FrameBudget(max_pixels=int(p("~max_pixels", DEFAULT_MAX_PIXELS)),
                          timeout_s=float(p("~timeout", DEFAULT_TIMEOUT_S)))

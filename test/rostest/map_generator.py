@@ -20,7 +20,7 @@ from nav_msgs.msg import OccupancyGrid
 from sensor_msgs.msg import CompressedImage, Image
 from std_msgs.msg import Header, String
 
-from nimblenav.mapping.map_files import FREE, OCCUPIED, read_map
+from nimblenav.mapping.map_files import FREE, OCCUPIED, read_map, read_provenance
 from nimblenav.ros.msg_conv import grid_from_msg, image_to_msg
 from nimblenav.scenes.arena import make_arena_scene
 
@@ -118,11 +118,17 @@ class MapGeneratorCheck(unittest.TestCase):
         self.assertAlmostEqual(msg.info.origin.position.y, -9.6, places=5)
         yaml_path = os.path.join(self.out_dir, "arena.yaml")
         self.assert_grid_is_file(msg, yaml_path)
+        # ~sigma_rule reached the pipeline, and the file says which rules made the map.
+        record = read_provenance(yaml_path)
+        self.assertEqual((record["method"], record["map_rule"], record["sigma_rule"]),
+                         ("controlled", "refined", "paper"))
+        self.assertAlmostEqual(record["sigma"][0], 7.8, places=3)
         # The arena floor's area in cells, to within 10 %.
         truth_cells = scene.free.sum() * (scene.metres_per_pixel / 0.05) ** 2
         free_cells = int(np.count_nonzero(grid_from_msg(msg) == FREE))
         self.assertLess(abs(free_cells - truth_cells), 0.1 * truth_cells)
 
+        # The YAML's nimblenav: record must not stop map_server (real or stand-in) loading it.
         server = subprocess.Popen(map_server_command(yaml_path))
         try:
             served = rospy.wait_for_message("/map", OccupancyGrid, timeout=20)
