@@ -43,7 +43,7 @@ if [ "$PLATFORM" = debian12 ]; then
        python3-tf2-ros python3-tf python3-tf2-geometry-msgs python3-nav-msgs libnav-msgs-dev
        python3-move-base-msgs ros-move-base-msgs libmove-base-msgs-dev python3-map-msgs
        ros-map-msgs python3-geometry-msgs python3-sensor-msgs python3-std-msgs python3-std-srvs
-       ros-robot-state-publisher rosbash rviz"
+       python3-visualization-msgs ros-visualization-msgs ros-robot-state-publisher rosbash rviz"
 else
   # Noetic's navigation stack, used by nav:=ros; NimbleNav's stand-ins cover anything missing.
   APT="$COMMON_APT ros-noetic-ros-base ros-noetic-rostest ros-noetic-actionlib ros-noetic-tf2-ros

@@ -269,6 +269,50 @@ def parse_scale(spec: str, robot_size_m: float = TURTLEBOT3_BURGER_SIZE_M) -> Sc
     raise ValueError(f"bad scale {spec!r}; expected {SCALE_SYNTAX}")
 
 
+def dark_blobs(image: np.ndarray, marker: RobotMarker) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step 1 of :func:`detect_robot_roi` (and of ``robot_markers.detect_robot_markers``).
+
+    Returns the grey image, the 8-connected labels of its locally dark pixels and their
+    ``cv2.connectedComponentsWithStats`` stats (row 0 is the background).
+
+    Raises:
+        ValueError: the image is not BGR uint8.
+    """
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise ValueError(f"robot detection needs a BGR uint8 image, got {image.dtype} {image.shape}")
+    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    k = max(15, min(grey.shape) // 10) | 1
+    background = cv2.morphologyEx(grey, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+    dark = (grey.astype(np.float32) < marker.darkness * background.astype(np.float32)).astype(np.uint8)
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
+    return grey, labels, stats
+
+
+def blob_candidates(stats: np.ndarray, marker: RobotMarker, rotated: bool = False) -> np.ndarray:
+    """Bool per blob: may it be the robot, judged from its bounding box alone (step 2)?
+
+    ``rotated=False`` is :func:`detect_robot_roi`'s test (an axis-aligned rectangle: extent and
+    aspect of the box). ``rotated=True`` is the loosest box test any rotation of the rectangle
+    passes: the box's long/short ratio lies between 1 and the aspect, and a rectangle of aspect
+    ``a`` fills at least ``2a / (1 + a)²`` of its box (at 45°); the exact test is then made on
+    the blob's rotated rectangle. Either way the test runs on every blob at once: a noisy frame
+    has millions of blobs, and a Python loop over them all would cost seconds (issue 21).
+    """
+    low = marker.aspect * (1.0 - marker.aspect_tolerance)
+    high = marker.aspect * (1.0 + marker.aspect_tolerance)
+    w_all, h_all = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
+    ratio = np.maximum(w_all, h_all) / np.maximum(np.minimum(w_all, h_all), 1)
+    if rotated:
+        low, min_fill = 1.0, marker.min_extent * 2.0 * high / (1.0 + high) ** 2
+    else:
+        min_fill = marker.min_extent
+    passing = ((np.minimum(w_all, h_all) >= marker.min_side_px)
+               & (stats[:, cv2.CC_STAT_AREA] >= min_fill * w_all * h_all)
+               & (ratio >= low) & (ratio <= high))
+    passing[0] = False  # label 0 is the background
+    return passing
+
+
 def detect_robot_roi(image: np.ndarray, marker: Optional[RobotMarker] = None) -> PixelRect:
     """Find the rectangle containing the robot, from its look seen from above (:class:`RobotMarker`).
 
@@ -294,28 +338,12 @@ def detect_robot_roi(image: np.ndarray, marker: Optional[RobotMarker] = None) ->
         ValueError: the image is not BGR uint8, or no blob passes the tests.
     """
     marker = marker or RobotMarker()
-    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-        raise ValueError(f"robot detection needs a BGR uint8 image, got {image.dtype} {image.shape}")
-    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-    k = max(15, min(grey.shape) // 10) | 1
-    background = cv2.morphologyEx(grey, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
-    dark = (grey.astype(np.float32) < marker.darkness * background.astype(np.float32)).astype(np.uint8)
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
-    low = marker.aspect * (1.0 - marker.aspect_tolerance)
-    high = marker.aspect * (1.0 + marker.aspect_tolerance)
+    grey, labels, stats = dark_blobs(image, marker)
     best: Optional[Tuple[float, PixelRect]] = None
-    # The size, extent and aspect tests on every blob at once: a noisy frame has millions of
-    # blobs, and a Python loop over them all would cost seconds (issue 21); few pass.
-    w_all, h_all = stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT]
-    short_all = np.maximum(np.minimum(w_all, h_all), 1)
-    ratio = np.maximum(w_all, h_all) / short_all
-    passing = ((np.minimum(w_all, h_all) >= marker.min_side_px)
-               & (stats[:, cv2.CC_STAT_AREA] >= marker.min_extent * w_all * h_all)
-               & (ratio >= low) & (ratio <= high))
-    passing[0] = False  # label 0 is the background
+    passing = blob_candidates(stats, marker, rotated=False)
     for label in np.flatnonzero(passing):
         x, y, w, h, area = (int(v) for v in stats[label])
-        contrast = _plate_contrast(grey[y:y + h, x:x + w], labels[y:y + h, x:x + w] == label)
+        contrast = plate_contrast(grey[y:y + h, x:x + w], labels[y:y + h, x:x + w] == label)
         if contrast >= marker.min_plate_contrast and (best is None or contrast > best[0]):
             best = (contrast, PixelRect(x, y, w, h))
     if best is None:
@@ -326,12 +354,19 @@ def detect_robot_roi(image: np.ndarray, marker: Optional[RobotMarker] = None) ->
     return best[1]
 
 
-def _plate_contrast(grey: np.ndarray, blob: np.ndarray) -> float:
-    """Mean grey of the middle disc over the mean grey of the blob's outer rim."""
+def plate_contrast(grey: np.ndarray, blob: np.ndarray, centre: Optional[Tuple[float, float]] = None,
+                   short: Optional[float] = None) -> float:
+    """Mean grey of the middle disc over the mean grey of the blob's outer rim (step 3).
+
+    The disc has a quarter of the short side's radius and the rim is the blob beyond 0.45 of it,
+    both about ``centre`` (continuous ``(u, v)`` in the crop); by default the crop is the blob's
+    axis-aligned box, its centre and shorter side. A rotated marker passes its own.
+    """
     h, w = blob.shape
     yy, xx = np.mgrid[0:h, 0:w]
-    r = np.hypot(xx + 0.5 - w / 2.0, yy + 0.5 - h / 2.0)
-    short = min(w, h)
+    cu, cv = centre if centre is not None else (w / 2.0, h / 2.0)
+    r = np.hypot(xx + 0.5 - cu, yy + 0.5 - cv)
+    short = min(w, h) if short is None else short
     middle = blob & (r <= short / 4.0)
     rim = blob & (r >= short * 0.45)
     if not middle.any() or not rim.any():
