@@ -32,7 +32,7 @@ fi
 
 REQ="$VENV/requirements.txt"
 mkdir -p "$VENV"
-grep -v -E '^(torch|xacro|ruff|vermin)==' "$ROOT/requirements/noetic-focal.txt" > "$REQ.new"
+grep -v -E '^(torch|xacro|ruff|vermin|mypy|types-[A-Za-z0-9_.-]+)==' "$ROOT/requirements/noetic-focal.txt" > "$REQ.new"
 if [ ! -x "$VENV/bin/python" ]; then
   log "creating $VENV from $PY38"
   "$PY38" -m venv "$VENV"

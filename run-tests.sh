@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # NimbleNav's whole test suite, set-up included: ./run-tests.sh
-# ruff + vermin (Python 3.8 compatibility), pytest unit tests (and the ROS-free ones again under
-# Python 3.8 where an interpreter is found: check-py38.sh), then every rostest suite through
+# ruff + vermin (Python 3.8 compatibility) + mypy (the ROS-free modules), pytest unit tests (and the
+# ROS-free ones again under Python 3.8 where an interpreter is found: check-py38.sh), then every rostest suite through
 # catkin_make run_tests / catkin_test_results. Exits non-zero on any failure or on zero tests.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -21,6 +21,9 @@ ruff check .
 step "vermin (Python 3.8 compatibility)"
 vermin -q -t=3.8- --no-tips --violations --eval-annotations --exclude-regex '^\.(ws|venv|venv38)/' \
   nimblenav scripts test bench
+
+step "mypy (ROS-free modules)"
+mypy  # files and settings: [tool.mypy] in pyproject.toml
 
 step "pytest"
 rc=0

@@ -36,7 +36,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Dict, List, Tuple
+from typing import Any, Dict, List, Tuple
 
 import numpy as np
 import yaml
@@ -110,90 +110,22 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
     proc = subprocess.Popen(["roslaunch", "-p", str(port), launch], stdout=log, stderr=subprocess.STDOUT,
                             start_new_session=True)
     try:
-        import actionlib
-        import rosgraph
         import rospy
-        from actionlib_msgs.msg import GoalStatus
-        from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 
-        # rospy reads /use_sim_time once, in init_node: wait until roslaunch has set it, or this
-        # node would measure wall time and every real-time factor would read 1.0
-        deadline = time.monotonic() + 60.0
-        master = rosgraph.Master("/fleet_bench")
-        while True:
-            try:
-                if master.hasParam("/use_sim_time"):
-                    break
-            except Exception:  # master not up yet
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError("roslaunch did not set /use_sim_time within 60 s")
-            time.sleep(0.2)
+        _wait_for_sim_time()
         rospy.init_node("fleet_bench", anonymous=True)
         if rospy.rostime.is_wallclock():
             raise RuntimeError("the bench node runs on wall time: its real-time factor would be meaningless")
-        clients = [actionlib.SimpleActionClient(f"/turtle_{i}/move_base", MoveBaseAction) for i in range(n)]
-        up_deadline = time.monotonic() + 120.0  # wall clock: /clock may not tick yet
-        for i, c in enumerate(clients):
-            while not c.wait_for_server(rospy.Duration(1.0)):
-                if time.monotonic() > up_deadline or rospy.is_shutdown():
-                    with open(log.name) as f:
-                        tail = f.read()[-3000:]
-                    raise RuntimeError(f"/turtle_{i}/move_base did not come up; roslaunch said:\n{tail}")
-
-        def send(i: int, target: Tuple[float, float, float]) -> None:
-            g = MoveBaseGoal()
-            g.target_pose.header.frame_id = "map"
-            g.target_pose.header.stamp = rospy.Time.now()
-            g.target_pose.pose.position.x, g.target_pose.pose.position.y = target[0], target[1]
-            g.target_pose.pose.orientation.w = 1.0
-            clients[i].send_goal(g)
-
-        from nav_msgs.msg import Odometry
-
-        driven = [0.0] * n
-        last: Dict[int, Tuple[float, float]] = {}
-
-        def on_gt(msg: Odometry, i: int) -> None:
-            p = (msg.pose.pose.position.x, msg.pose.pose.position.y)
-            if i in last:
-                driven[i] += float(np.hypot(p[0] - last[i][0], p[1] - last[i][1]))
-            last[i] = p
-
-        for i in range(n):
-            rospy.Subscriber(f"/turtle_{i}/base_pose_ground_truth", Odometry, on_gt, callback_args=i, queue_size=5)
-
-        from rosgraph_msgs.msg import Log
-
-        late = [0]  # control cycles that took longer than 1 / controller_frequency (move_base's warning)
-
-        def on_log(msg: Log) -> None:
-            if measuring[0] and msg.msg.startswith("Control loop missed its desired rate"):
-                late[0] += 1
-
-        measuring = [False]
-        rospy.Subscriber("/rosout", Log, on_log, queue_size=1000)
+        clients = _move_base_clients(n, log.name)
+        watch = _FleetWatch(n)
         pids = list(descendants(proc.pid))
         kinds0 = {k: cpu_seconds(pids, k) for k in NODE_KINDS}
         all0 = cpu_seconds(pids, "")
         sim0, wall0 = rospy.get_time(), time.monotonic()
-        measuring[0] = True
-        legs = [0] * n
-        reached = aborted = 0
-        if not idle:
-            for i in range(n):
-                send(i, goals[i])
-        while time.monotonic() - wall0 < duration:
-            time.sleep(0.2)
-            for i, c in enumerate(clients if not idle else []):
-                state = c.get_state()
-                if state in (GoalStatus.SUCCEEDED, GoalStatus.ABORTED):
-                    reached += state == GoalStatus.SUCCEEDED
-                    aborted += state == GoalStatus.ABORTED
-                    legs[i] += 1
-                    send(i, goals[i] if legs[i] % 2 == 0 else starts[i])
+        watch.measuring = True
+        reached, aborted = _drive(clients if not idle else [], starts, goals, duration, wall0)
         sim1, wall1 = rospy.get_time(), time.monotonic()
-        measuring[0] = False
+        watch.measuring = False
         pids = list(descendants(proc.pid))
         kinds1 = {k: cpu_seconds(pids, k) for k in NODE_KINDS}
         all1 = cpu_seconds(pids, "")
@@ -205,10 +137,10 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
                 "move_base_pct": kind_pct["move_base"] / n, "fake_localization_pct": kind_pct["fake_localization"] / n,
                 "simulator_pct": kind_pct["simulator"],
                 "cpu_total_pct": 100.0 * (all1 - all0) / wall, "reached": reached, "aborted": aborted,
-                "sim_s": sim_s, "driven_m": float(np.mean(driven)),
-                "speed": float(np.mean(driven)) / sim_s if sim_s > 0 else float("nan"),
+                "sim_s": sim_s, "driven_m": float(np.mean(watch.driven)),
+                "speed": float(np.mean(watch.driven)) / sim_s if sim_s > 0 else float("nan"),
                 # of the control cycles the fleet would run at the shipped controller_frequency
-                "late_pct": 100.0 * late[0] / max(1.0, n * CONTROLLER_FREQUENCY * sim_s)}
+                "late_pct": 100.0 * watch.late / max(1.0, n * CONTROLLER_FREQUENCY * sim_s)}
     finally:
         log.close()
         os.killpg(proc.pid, signal.SIGINT)
@@ -216,6 +148,106 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
             proc.wait(timeout=20)
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
+
+
+def _wait_for_sim_time() -> None:
+    """Waits until roslaunch has set /use_sim_time.
+
+    rospy reads /use_sim_time once, in init_node: before it is set this node would measure wall
+    time and every real-time factor would read 1.0.
+    """
+    import rosgraph
+
+    deadline = time.monotonic() + 60.0
+    master = rosgraph.Master("/fleet_bench")
+    while True:
+        try:
+            if master.hasParam("/use_sim_time"):
+                break
+        except Exception:  # master not up yet
+            pass
+        if time.monotonic() > deadline:
+            raise RuntimeError("roslaunch did not set /use_sim_time within 60 s")
+        time.sleep(0.2)
+
+
+def _move_base_clients(n: int, log_path: str) -> List[Any]:
+    """One connected move_base action client per robot (roslaunch's log tail in the error if one never comes)."""
+    import actionlib
+    import rospy
+    from move_base_msgs.msg import MoveBaseAction
+
+    clients = [actionlib.SimpleActionClient(f"/turtle_{i}/move_base", MoveBaseAction) for i in range(n)]
+    up_deadline = time.monotonic() + 120.0  # wall clock: /clock may not tick yet
+    for i, c in enumerate(clients):
+        while not c.wait_for_server(rospy.Duration(1.0)):
+            if time.monotonic() > up_deadline or rospy.is_shutdown():
+                with open(log_path) as f:
+                    tail = f.read()[-3000:]
+                raise RuntimeError(f"/turtle_{i}/move_base did not come up; roslaunch said:\n{tail}")
+    return clients
+
+
+def _send(client: Any, target: Tuple[float, float, float]) -> None:
+    import rospy
+    from move_base_msgs.msg import MoveBaseGoal
+
+    g = MoveBaseGoal()
+    g.target_pose.header.frame_id = "map"
+    g.target_pose.header.stamp = rospy.Time.now()
+    g.target_pose.pose.position.x, g.target_pose.pose.position.y = target[0], target[1]
+    g.target_pose.pose.orientation.w = 1.0
+    client.send_goal(g)
+
+
+class _FleetWatch:
+    """What the fleet did while measured: metres each robot drove (ground truth) and late control cycles."""
+
+    def __init__(self, n: int) -> None:
+        import rospy
+        from nav_msgs.msg import Odometry
+        from rosgraph_msgs.msg import Log
+
+        self.driven = [0.0] * n
+        self._last: Dict[int, Tuple[float, float]] = {}
+        self.late = 0  # control cycles that took longer than 1 / controller_frequency (move_base's warning)
+        self.measuring = False
+        for i in range(n):
+            rospy.Subscriber(f"/turtle_{i}/base_pose_ground_truth", Odometry, self._on_gt, callback_args=i,
+                             queue_size=5)
+        rospy.Subscriber("/rosout", Log, self._on_log, queue_size=1000)
+
+    def _on_gt(self, msg: Any, i: int) -> None:
+        p = (msg.pose.pose.position.x, msg.pose.pose.position.y)
+        if i in self._last:
+            self.driven[i] += float(np.hypot(p[0] - self._last[i][0], p[1] - self._last[i][1]))
+        self._last[i] = p
+
+    def _on_log(self, msg: Any) -> None:
+        if self.measuring and msg.msg.startswith("Control loop missed its desired rate"):
+            self.late += 1
+
+
+def _drive(clients: List[Any], starts: List[Tuple[float, float, float]], goals: List[Tuple[float, float, float]],
+           duration: float, wall0: float) -> Tuple[int, int]:
+    """Sends each robot back and forth between its start and goal until ``duration`` wall seconds
+    after ``wall0``; returns (goals reached, goals aborted). No clients: the fleet idles."""
+    from actionlib_msgs.msg import GoalStatus
+
+    legs = [0] * len(clients)
+    reached = aborted = 0
+    for i, c in enumerate(clients):
+        _send(c, goals[i])
+    while time.monotonic() - wall0 < duration:
+        time.sleep(0.2)
+        for i, c in enumerate(clients):
+            state = c.get_state()
+            if state in (GoalStatus.SUCCEEDED, GoalStatus.ABORTED):
+                reached += state == GoalStatus.SUCCEEDED
+                aborted += state == GoalStatus.ABORTED
+                legs[i] += 1
+                _send(c, goals[i] if legs[i] % 2 == 0 else starts[i])
+    return reached, aborted
 
 
 def main() -> None:

@@ -23,7 +23,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import List, Tuple
+from typing import Dict, List, Tuple
 
 import numpy as np
 import yaml
@@ -124,22 +124,7 @@ def main() -> int:
                f"_agents:=[{','.join(agents)}]", f"_summary_file:={summary_path}", "_server_wait_s:=180.0",
                f"_plan_candidates:={args.plan_candidates}",
                f"_mission_timeout_s:={args.timeout}", "_map_wait_s:=60.0"]
-        with open(os.path.join(tmp, "dispatcher.log"), "w", encoding="utf-8") as dlog:
-            start = time.monotonic()
-            proc = subprocess.Popen(cmd, env=env, stdout=dlog, stderr=subprocess.STDOUT)
-            deadline = start + args.timeout + 240.0
-            while True:
-                pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-                if pid:
-                    break
-                if time.monotonic() > deadline:
-                    proc.send_signal(signal.SIGINT)
-                    pid, status, usage = os.wait4(proc.pid, 0)
-                    break
-                time.sleep(0.2)
-            wall = time.monotonic() - start
-            code = os.WEXITSTATUS(status) if os.WIFEXITED(status) else -os.WTERMSIG(status)
-            cpu = usage.ru_utime + usage.ru_stime
+        code, wall, cpu = _run_dispatcher(cmd, env, os.path.join(tmp, "dispatcher.log"), args.timeout + 240.0)
     finally:
         os.killpg(stack.pid, signal.SIGINT)
         try:
@@ -148,6 +133,43 @@ def main() -> int:
             os.killpg(stack.pid, signal.SIGKILL)
         log.close()
 
+    succeeded, mission_wall, dropped, plan_calls, attempts = _read_summary(summary_path)
+    print(f"dispatcher exit code {code}; mission time {mission_wall} s (sim); {attempts} goal sends; "
+          f"{plan_calls} make_plan calls; dropped agents {dropped}; "
+          f"dispatcher CPU {cpu:.1f} s over {wall:.1f} s wall; logs in {tmp}"
+          + ("" if args.keep else " (removed)"))
+    if not args.keep:
+        shutil.rmtree(tmp, ignore_errors=True)
+    cpu_pct = 100.0 * cpu / wall if wall > 0 else float("nan")
+    print(f"mission: robots={args.robots} goals={len(goals)} succeeded={succeeded} wall_s={wall:.1f} "
+          f"dispatcher_cpu_pct={cpu_pct:.1f}")
+    return 0 if succeeded == len(goals) else 1
+
+
+def _run_dispatcher(cmd: List[str], env: Dict[str, str], log_path: str,
+                    limit_s: float) -> Tuple[int, float, float]:
+    """Runs the dispatcher (SIGINT after ``limit_s`` wall seconds): (exit code, wall s, CPU s)."""
+    with open(log_path, "w", encoding="utf-8") as dlog:
+        start = time.monotonic()
+        proc = subprocess.Popen(cmd, env=env, stdout=dlog, stderr=subprocess.STDOUT)
+        deadline = start + limit_s
+        while True:
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            if time.monotonic() > deadline:
+                proc.send_signal(signal.SIGINT)
+                pid, status, usage = os.wait4(proc.pid, 0)
+                break
+            time.sleep(0.2)
+        wall = time.monotonic() - start
+        code = os.WEXITSTATUS(status) if os.WIFEXITED(status) else -os.WTERMSIG(status)
+        return code, wall, usage.ru_utime + usage.ru_stime
+
+
+def _read_summary(summary_path: str) -> Tuple[int, float, List[str], int, int]:
+    """(goals succeeded, mission time, dropped agents, make_plan calls, goal sends) of the dispatcher's
+    summary (none written: nothing succeeded); prints the goals that failed."""
     succeeded, mission_wall, dropped, plan_calls, attempts = 0, float("nan"), [], 0, 0
     if os.path.exists(summary_path):
         with open(summary_path, encoding="utf-8") as handle:
@@ -160,16 +182,7 @@ def main() -> int:
         for goal in summary.get("goals", []):
             if goal.get("result") != "SUCCEEDED":
                 print(f"  {goal['goal']}: {goal['result']} by {goal['agent']} ({goal.get('text')})", file=sys.stderr)
-    print(f"dispatcher exit code {code}; mission time {mission_wall} s (sim); {attempts} goal sends; "
-          f"{plan_calls} make_plan calls; dropped agents {dropped}; "
-          f"dispatcher CPU {cpu:.1f} s over {wall:.1f} s wall; logs in {tmp}"
-          + ("" if args.keep else " (removed)"))
-    if not args.keep:
-        shutil.rmtree(tmp, ignore_errors=True)
-    cpu_pct = 100.0 * cpu / wall if wall > 0 else float("nan")
-    print(f"mission: robots={args.robots} goals={len(goals)} succeeded={succeeded} wall_s={wall:.1f} "
-          f"dispatcher_cpu_pct={cpu_pct:.1f}")
-    return 0 if succeeded == len(goals) else 1
+    return succeeded, mission_wall, dropped, plan_calls, attempts
 
 
 if __name__ == "__main__":

@@ -334,111 +334,187 @@ def worker(spec: Dict[str, Any]) -> Dict[str, Any]:
     with open(robots_yaml, "w") as f:
         yaml.safe_dump({"robots": [{"name": n, "pose": list(s)} for n, s in zip(names, spec["starts"])]}, f)
     log_path = os.path.join(tmp, "roslaunch.log")
-    out: Dict[str, Any] = {"ok": False, "error": "", "goals": [], "log": log_path}
-    known: Dict[int, str] = {}
     log = open(log_path, "w")  # noqa: SIM115 (closed in finally)
     proc = subprocess.Popen(["roslaunch", "-p", str(port), "nimblenav", "multi_turtle.launch",
                              f"map:={spec['map_yaml']}", f"robots:={robots_yaml}", f"nav:={spec['nav']}",
                              f"sim:={spec['sim']}", "rviz:=false", f"out_dir:={os.path.join(tmp, 'launch')}"],
                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    run = _Run(spec, names, proc, log_path)
+    try:
+        run.measure()
+    except KeyboardInterrupt:
+        run.out["error"] = "interrupted"
+    except Exception as exc:  # noqa: BLE001 (reported in the table, the run goes on)
+        run.out["error"] = f"{type(exc).__name__}: {exc}"
+    finally:
+        try:
+            import rospy
 
-    def tail() -> str:
-        with open(log_path, errors="replace") as f:
+            if rospy.core.is_initialized():
+                rospy.signal_shutdown("nav_compare worker done")
+        except ImportError:
+            pass
+        stop_tree(proc, run.known, 30.0)
+        log.close()
+    return run.out
+
+
+class _Run:
+    """One worker's run against its launched stack: start-up, make_plan timings, the goals, the figures."""
+
+    def __init__(self, spec: Dict[str, Any], names: List[str], proc: subprocess.Popen, log_path: str) -> None:
+        self.spec, self.names, self.proc, self.log_path = spec, names, proc, log_path
+        self.out: Dict[str, Any] = {"ok": False, "error": "", "goals": [], "log": log_path}
+        self.known: Dict[int, str] = {}
+        self.startup = float(spec["startup_timeout"])
+        self.deadline = math.inf  # set as the start-up begins (measure)
+        self.latest: Dict[str, Tuple[float, float, float]] = {}
+        self.tracks: Dict[str, List[Tuple[float, float, float]]] = {n: [] for n in names}
+        self.recording = False
+        self.sim_collisions: Dict[str, int] = {}
+        self.warnings: Counter = Counter()
+        self.clients: List[Any] = []
+        self.done: Dict[int, Tuple[int, int, float, str]] = {}
+        self.active: Dict[int, Tuple[int, int, float, float]] = {}  # robot -> (seq, goal index, sim sent, wall sent)
+        self.seq = 0
+
+    def tail(self) -> str:
+        with open(self.log_path, errors="replace") as f:
             return "\n".join(f.read().splitlines()[-15:])
 
-    def check_alive(what: str) -> None:
-        if proc.poll() is not None:
-            raise RuntimeError(f"roslaunch exited ({proc.returncode}) {what}; it said:\n{tail()}")
+    def check_alive(self, what: str) -> None:
+        if self.proc.poll() is not None:
+            raise RuntimeError(f"roslaunch exited ({self.proc.returncode}) {what}; it said:\n{self.tail()}")
 
-    try:
-        import actionlib
-        import rosgraph
+    def measure(self) -> None:
         import rospy
-        from actionlib_msgs.msg import GoalStatus
-        from geometry_msgs.msg import PoseStamped
-        from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
-        from nav_msgs.msg import Odometry
-        from nav_msgs.srv import GetPlan, GetPlanRequest
-        from rosgraph_msgs.msg import Log
-        from std_msgs.msg import UInt32
 
-        startup = float(spec["startup_timeout"])
-        deadline = time.monotonic() + startup
+        self.deadline = time.monotonic() + self.startup
+        self._wait_for_sim_time()
+        rospy.init_node("nav_compare", anonymous=True, disable_signals=True)
+        subs = self._subscribe()
+        self._wait_for_stack()
+        self._time_plans()
+        pids = list(descendants(self.proc.pid))
+        self.known.update(descendants(self.proc.pid))
+        cpu0 = {k: cpu_seconds(pids, k) for k in KINDS}
+        sim0, wall0 = rospy.get_time(), time.monotonic()
+        self.recording = True
+        self._drive_goals()
+        self.recording = False
+        sim1, wall1 = rospy.get_time(), time.monotonic()
+        pids = list(descendants(self.proc.pid))
+        cpu1 = {k: cpu_seconds(pids, k) for k in KINDS}
+        wall = max(wall1 - wall0, 1e-6)
+        n = len(self.names)
+        self.out.update(ok=True, sim_s=sim1 - sim0, wall_s=wall,
+                        cpu_s={k: cpu1[k] - cpu0[k] for k in KINDS},
+                        mb_pct=100.0 * (cpu1["move_base"] - cpu0["move_base"]) / wall / n,
+                        mbfl_pct=100.0 * sum(cpu1[k] - cpu0[k] for k in KINDS) / wall / n,
+                        sim_collisions=sum(self.sim_collisions.values()) if self.sim_collisions else None,
+                        warnings=self.warnings.most_common(3),
+                        **track_figures(self.tracks, self.spec["map_yaml"]))
+        for sub in subs:
+            sub.unregister()
+
+    def _wait_for_sim_time(self) -> None:
+        """Waits for roslaunch to set /use_sim_time (rospy reads it once, in init_node)."""
+        import rosgraph
+
         master = rosgraph.Master("/nav_compare")
-        while True:  # rospy reads /use_sim_time once, in init_node
-            check_alive("before setting /use_sim_time")
+        while True:
+            self.check_alive("before setting /use_sim_time")
             try:
                 if master.hasParam("/use_sim_time"):
                     break
             except Exception:  # noqa: BLE001 (the master is not up yet)
                 pass
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"roslaunch did not set /use_sim_time within {startup:.0f} s:\n{tail()}")
+            if time.monotonic() > self.deadline:
+                raise RuntimeError(f"roslaunch did not set /use_sim_time within {self.startup:.0f} s:\n{self.tail()}")
             time.sleep(0.2)
-        rospy.init_node("nav_compare", anonymous=True, disable_signals=True)
 
-        latest: Dict[str, Tuple[float, float, float]] = {}
-        tracks: Dict[str, List[Tuple[float, float, float]]] = {n: [] for n in names}
-        recording = [False]
-        sim_collisions: Dict[str, int] = {}
-        warnings: Counter = Counter()
+    def _subscribe(self) -> List[Any]:
+        import rospy
+        from nav_msgs.msg import Odometry
+        from rosgraph_msgs.msg import Log
+        from std_msgs.msg import UInt32
 
         def on_gt(msg: Odometry, name: str) -> None:
             p = msg.pose.pose.position
             sample = (msg.header.stamp.to_sec(), p.x, p.y)
-            latest[name] = sample
-            if recording[0]:
-                tracks[name].append(sample)
+            self.latest[name] = sample
+            if self.recording:
+                self.tracks[name].append(sample)
 
         def on_collisions(msg: UInt32, name: str) -> None:
-            sim_collisions[name] = int(msg.data)
+            self.sim_collisions[name] = int(msg.data)
 
         def on_log(msg: Log) -> None:
-            if recording[0] and msg.level >= Log.WARN and "move_base" in msg.name:
-                warnings[re.sub(r"-?\d+(\.\d+)?(e-?\d+)?", "#", msg.msg)[:110]] += 1
+            if self.recording and msg.level >= Log.WARN and "move_base" in msg.name:
+                self.warnings[re.sub(r"-?\d+(\.\d+)?(e-?\d+)?", "#", msg.msg)[:110]] += 1
 
+        names = self.names
         subs = [rospy.Subscriber(f"/{n}/base_pose_ground_truth", Odometry, on_gt, callback_args=n, queue_size=20)
                 for n in names]
         subs += [rospy.Subscriber(f"/{n}/collisions", UInt32, on_collisions, callback_args=n) for n in names]
         subs.append(rospy.Subscriber("/rosout", Log, on_log, queue_size=500))
+        return subs
+
+    def _wait_for_stack(self) -> None:
+        """Waits for /clock, every move_base server and every robot's ground truth, then a few scans."""
+        import actionlib
+        import rospy
+        from move_base_msgs.msg import MoveBaseAction
+
+        startup, deadline, names = self.startup, self.deadline, self.names
         while rospy.get_rostime().is_zero():  # actionlib's waits run on sim time: let /clock tick first
-            check_alive("before the simulator's /clock ticked")
+            self.check_alive("before the simulator's /clock ticked")
             if time.monotonic() > deadline:
-                raise RuntimeError(f"no /clock from the simulator within {startup:.0f} s; roslaunch said:\n{tail()}")
+                raise RuntimeError(f"no /clock from the simulator within {startup:.0f} s; roslaunch said:\n"
+                                   f"{self.tail()}")
             time.sleep(0.2)
-        clients = [actionlib.SimpleActionClient(f"/{n}/move_base", MoveBaseAction) for n in names]
-        for n, c in zip(names, clients):
+        self.clients = [actionlib.SimpleActionClient(f"/{n}/move_base", MoveBaseAction) for n in names]
+        for n, c in zip(names, self.clients):
             while not c.wait_for_server(rospy.Duration(1.0)):
-                known.update(descendants(proc.pid))
-                check_alive(f"before {n}/move_base came up")
+                self.known.update(descendants(self.proc.pid))
+                self.check_alive(f"before {n}/move_base came up")
                 if time.monotonic() > deadline:
                     raise RuntimeError(f"/{n}/move_base did not come up within {startup:.0f} s; roslaunch said:\n"
-                                       f"{tail()}")
-        while len(latest) < len(names):
-            check_alive("before every robot's ground truth")
+                                       f"{self.tail()}")
+        while len(self.latest) < len(names):
+            self.check_alive("before every robot's ground truth")
             if time.monotonic() > deadline:
-                raise RuntimeError(f"no base_pose_ground_truth from {sorted(set(names) - set(latest))} "
+                raise RuntimeError(f"no base_pose_ground_truth from {sorted(set(names) - set(self.latest))} "
                                    f"within {startup:.0f} s")
             time.sleep(0.2)
-        out["startup_s"] = startup - (deadline - time.monotonic())
+        self.out["startup_s"] = startup - (deadline - time.monotonic())
         t_ready = rospy.get_time()
         while rospy.get_time() - t_ready < 3.0 and time.monotonic() < deadline + 30.0:
             time.sleep(0.1)  # a few scans into the costmaps
-        known.update(descendants(proc.pid))
+        self.known.update(descendants(self.proc.pid))
 
-        def pose(p: Sequence[float], frame: str = "map") -> PoseStamped:
-            ps = PoseStamped()
-            ps.header.frame_id = frame
-            ps.header.stamp = rospy.Time.now()
-            ps.pose.position.x, ps.pose.position.y = float(p[0]), float(p[1])
-            ps.pose.orientation.z, ps.pose.orientation.w = math.sin(p[2] / 2), math.cos(p[2] / 2)
-            return ps
+    @staticmethod
+    def _pose(p: Sequence[float], frame: str = "map") -> Any:
+        import rospy
+        from geometry_msgs.msg import PoseStamped
+
+        ps = PoseStamped()
+        ps.header.frame_id = frame
+        ps.header.stamp = rospy.Time.now()
+        ps.pose.position.x, ps.pose.position.y = float(p[0]), float(p[1])
+        ps.pose.orientation.z, ps.pose.orientation.w = math.sin(p[2] / 2), math.cos(p[2] / 2)
+        return ps
+
+    def _time_plans(self) -> None:
+        """make_plan from each robot to its first goal, ``plan_calls`` times: median time and mean length."""
+        import rospy
+        from nav_msgs.srv import GetPlan, GetPlanRequest
 
         plan_ms: List[float] = []
         plan_m: List[float] = []
         plan_empty = 0
         plan_errors: List[str] = []
-        for i, n in enumerate(names):
+        for i, n in enumerate(self.names):
             service = f"/{n}/move_base_node/make_plan"
             try:
                 rospy.wait_for_service(service, timeout=30.0)
@@ -446,9 +522,10 @@ def worker(spec: Dict[str, Any]) -> Dict[str, Any]:
                 plan_errors.append(f"{service} not offered")
                 continue
             yaw = 0.0  # the planner ignores the start's orientation
-            for _ in range(int(spec["plan_calls"])):
-                gt = latest[n]
-                req = GetPlanRequest(start=pose((gt[1], gt[2], yaw)), goal=pose(spec["goals"][i][0]), tolerance=0.0)
+            for _ in range(int(self.spec["plan_calls"])):
+                gt = self.latest[n]
+                req = GetPlanRequest(start=self._pose((gt[1], gt[2], yaw)), goal=self._pose(self.spec["goals"][i][0]),
+                                     tolerance=0.0)
                 t0 = time.perf_counter()
                 try:
                     resp = rospy.ServiceProxy(service, GetPlan)(req)
@@ -461,104 +538,77 @@ def worker(spec: Dict[str, Any]) -> Dict[str, Any]:
                     plan_empty += 1
                 else:
                     plan_m.append(float(np.sum(np.hypot(*np.diff(xy, axis=0).T))))
-        out.update(plan_ms=statistics.median(plan_ms) if plan_ms else None, plan_calls=len(plan_ms),
-                   plan_empty=plan_empty, plan_m=statistics.mean(plan_m) if plan_m else None,
-                   plan_errors=plan_errors[:3])
+        self.out.update(plan_ms=statistics.median(plan_ms) if plan_ms else None, plan_calls=len(plan_ms),
+                        plan_empty=plan_empty, plan_m=statistics.mean(plan_m) if plan_m else None,
+                        plan_errors=plan_errors[:3])
 
-        goal_timeout = float(spec["goal_timeout"])
-        wall_limit = 3.0 * goal_timeout + 30.0  # backstop should sim time stop
-        done: Dict[int, Tuple[int, int, float, str]] = {}
-        active: Dict[int, Tuple[int, int, float, float]] = {}  # robot -> (seq, goal index, sim sent, wall sent)
-        seq = [0]
+    def _send(self, i: int, k: int) -> None:
+        import rospy
+        from move_base_msgs.msg import MoveBaseGoal
 
-        def send(i: int, k: int) -> None:
-            seq[0] += 1
-            s = seq[0]
+        self.seq += 1
+        s = self.seq
 
-            def on_done(state: int, _result: Any, s: int = s) -> None:
-                done[s] = (i, state, rospy.get_time(), clients[i].get_goal_status_text())
+        def on_done(state: int, _result: Any, s: int = s) -> None:
+            self.done[s] = (i, state, rospy.get_time(), self.clients[i].get_goal_status_text())
 
-            goal = MoveBaseGoal()
-            goal.target_pose = pose(spec["goals"][i][k])
-            active[i] = (s, k, rospy.get_time(), time.monotonic())
-            clients[i].send_goal(goal, done_cb=on_done)
+        goal = MoveBaseGoal()
+        goal.target_pose = self._pose(self.spec["goals"][i][k])
+        self.active[i] = (s, k, rospy.get_time(), time.monotonic())
+        self.clients[i].send_goal(goal, done_cb=on_done)
 
-        def record(i: int, k: int, outcome: str, t: float, text: str) -> None:
-            g = spec["goals"][i][k]
-            gt = latest.get(names[i], (0.0, math.nan, math.nan))
-            out["goals"].append({"robot": names[i], "k": k, "outcome": outcome, "t": t, "text": text,
-                                 "err_m": math.hypot(gt[1] - g[0], gt[2] - g[1])})
+    def _record(self, i: int, k: int, outcome: str, t: float, text: str) -> None:
+        g = self.spec["goals"][i][k]
+        gt = self.latest.get(self.names[i], (0.0, math.nan, math.nan))
+        self.out["goals"].append({"robot": self.names[i], "k": k, "outcome": outcome, "t": t, "text": text,
+                                  "err_m": math.hypot(gt[1] - g[0], gt[2] - g[1])})
 
-        pids = list(descendants(proc.pid))
-        known.update(descendants(proc.pid))
-        cpu0 = {k: cpu_seconds(pids, k) for k in KINDS}
-        sim0, wall0 = rospy.get_time(), time.monotonic()
-        recording[0] = True
-        for i in range(len(names)):
-            send(i, 0)
-        names_state = {GoalStatus.ABORTED: "aborted", GoalStatus.REJECTED: "rejected",
-                       GoalStatus.PREEMPTED: "preempted", GoalStatus.RECALLED: "recalled", GoalStatus.LOST: "lost"}
+    def _drive_goals(self) -> None:
+        """Every robot through its goals in turn, each until done or timed out (or the stack dies)."""
+        import rospy
+
+        for i in range(len(self.names)):
+            self._send(i, 0)
         last_snapshot = time.monotonic()
-        while active:
+        while self.active:
             time.sleep(0.05)
             if time.monotonic() - last_snapshot > 2.0:
-                known.update(descendants(proc.pid))
+                self.known.update(descendants(self.proc.pid))
                 last_snapshot = time.monotonic()
-            if proc.poll() is not None:
-                for i, (_s, k, _t, _w) in list(active.items()):
-                    for kk in range(k, len(spec["goals"][i])):
-                        record(i, kk, "stack died", math.nan, "")
-                out["error"] = f"roslaunch exited ({proc.returncode}) during the goals"
-                active.clear()
+            if self.proc.poll() is not None:
+                for i, (_s, k, _t, _w) in list(self.active.items()):
+                    for kk in range(k, len(self.spec["goals"][i])):
+                        self._record(i, kk, "stack died", math.nan, "")
+                self.out["error"] = f"roslaunch exited ({self.proc.returncode}) during the goals"
+                self.active.clear()
                 break
-            now = rospy.get_time()
-            for i, (s, k, t0, w0) in list(active.items()):
-                if s in done:
-                    _, state, t1, text = done[s]
-                    ok = state == GoalStatus.SUCCEEDED
-                    record(i, k, "reached" if ok else names_state.get(state, str(state)), t1 - t0 if ok else math.nan,
-                           text)
-                elif now - t0 > goal_timeout or time.monotonic() - w0 > wall_limit:
-                    clients[i].cancel_goal()
-                    cancel_by = time.monotonic() + 5.0
-                    while s not in done and time.monotonic() < cancel_by:
-                        time.sleep(0.05)
-                    record(i, k, "timeout", math.nan, f"cancelled after {now - t0:.0f} sim s")
-                else:
-                    continue
-                del active[i]
-                if k + 1 < len(spec["goals"][i]):
-                    send(i, k + 1)
-        recording[0] = False
-        sim1, wall1 = rospy.get_time(), time.monotonic()
-        pids = list(descendants(proc.pid))
-        cpu1 = {k: cpu_seconds(pids, k) for k in KINDS}
-        wall = max(wall1 - wall0, 1e-6)
-        n = len(names)
-        out.update(ok=True, sim_s=sim1 - sim0, wall_s=wall,
-                   cpu_s={k: cpu1[k] - cpu0[k] for k in KINDS},
-                   mb_pct=100.0 * (cpu1["move_base"] - cpu0["move_base"]) / wall / n,
-                   mbfl_pct=100.0 * sum(cpu1[k] - cpu0[k] for k in KINDS) / wall / n,
-                   sim_collisions=sum(sim_collisions.values()) if sim_collisions else None,
-                   warnings=warnings.most_common(3),
-                   **track_figures(tracks, spec["map_yaml"]))
-        for sub in subs:
-            sub.unregister()
-    except KeyboardInterrupt:
-        out["error"] = "interrupted"
-    except Exception as exc:  # noqa: BLE001 (reported in the table, the run goes on)
-        out["error"] = f"{type(exc).__name__}: {exc}"
-    finally:
-        try:
-            import rospy
+            self._settle_goals(rospy.get_time())
 
-            if rospy.core.is_initialized():
-                rospy.signal_shutdown("nav_compare worker done")
-        except ImportError:
-            pass
-        stop_tree(proc, known, 30.0)
-        log.close()
-    return out
+    def _settle_goals(self, now: float) -> None:
+        """Records each active goal that finished or timed out (sim or wall) and sends the robot its next."""
+        from actionlib_msgs.msg import GoalStatus
+
+        names_state = {GoalStatus.ABORTED: "aborted", GoalStatus.REJECTED: "rejected",
+                       GoalStatus.PREEMPTED: "preempted", GoalStatus.RECALLED: "recalled", GoalStatus.LOST: "lost"}
+        goal_timeout = float(self.spec["goal_timeout"])
+        wall_limit = 3.0 * goal_timeout + 30.0  # backstop should sim time stop
+        for i, (s, k, t0, w0) in list(self.active.items()):
+            if s in self.done:
+                _, state, t1, text = self.done[s]
+                ok = state == GoalStatus.SUCCEEDED
+                self._record(i, k, "reached" if ok else names_state.get(state, str(state)),
+                             t1 - t0 if ok else math.nan, text)
+            elif now - t0 > goal_timeout or time.monotonic() - w0 > wall_limit:
+                self.clients[i].cancel_goal()
+                cancel_by = time.monotonic() + 5.0
+                while s not in self.done and time.monotonic() < cancel_by:
+                    time.sleep(0.05)
+                self._record(i, k, "timeout", math.nan, f"cancelled after {now - t0:.0f} sim s")
+            else:
+                continue
+            del self.active[i]
+            if k + 1 < len(self.spec["goals"][i]):
+                self._send(i, k + 1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -687,9 +737,23 @@ def main() -> int:
     print(cpu_description())
     print(f"nav_compare: real move_base (nav ros) vs stand-in (nav lite) on sim {args.sim}, maps "
           f"{' '.join(args.maps)}; work folder {tmp}" + ("" if args.keep else " (removed at the end)"), flush=True)
+    try:
+        results, sent_total, interrupted = _run_all(args, tmp, started, children)
+    finally:
+        if not args.keep:
+            shutil.rmtree(tmp, ignore_errors=True)
+    if interrupted:
+        print("\ninterrupted: the figures below count only what finished")
+    _print_totals(results, sent_total, args.robots, started)
+    return 0
+
+
+def _run_all(args: argparse.Namespace, tmp: str, started: float,
+             children: List[subprocess.Popen]) -> Tuple[Dict[str, Dict[str, Dict[str, Any]]], int, bool]:
+    """Every (map, stack) in turn, each map's table printed as it is done: (results, goals sent per stack,
+    interrupted). Ctrl-C stops every child; what did not run then counts nothing."""
     results: Dict[str, Dict[str, Dict[str, Any]]] = {}
     sent_total = 0
-    interrupted = False
     try:
         maps = write_maps(args.maps, args.robots, args.goals_per_robot, tmp)
         for name in args.maps:
@@ -698,24 +762,10 @@ def main() -> int:
             sent_total += sent
             results[name] = {}
             for stack in STACKS:
-                if "error" in info:
-                    results[name][stack] = {"ok": False, "goals": [], "error": f"map not made: {info['error']}"}
-                    continue
-                t0 = time.monotonic()
-                print(f"[{time.monotonic() - started:5.0f} s] {name}: {LABEL[stack]} stack (nav {stack}) ...",
-                      file=sys.stderr, flush=True)
-                spec = dict(info, nav=stack, sim=args.sim, goal_timeout=args.goal_timeout, plan_calls=args.plan_calls,
-                            startup_timeout=args.startup_timeout, dir=os.path.join(tmp, f"{name}_{stack}"))
-                results[name][stack] = run_worker(spec, children)
-                r = results[name][stack]
-                print(f"[{time.monotonic() - started:5.0f} s] {name}: {LABEL[stack]} done in "
-                      f"{time.monotonic() - t0:.0f} s: {len(reached_times(r))}/{sent} reached"
-                      + (f"; {r['error'].splitlines()[0][:160]}" if r.get("error") else ""),
-                      file=sys.stderr, flush=True)
+                results[name][stack] = _run_stack(name, info, stack, sent, args, tmp, started, children)
             print_map(name, info, results[name], sent, args)
             sys.stdout.flush()
     except KeyboardInterrupt:
-        interrupted = True
         print("\ninterrupted: stopping every child process", file=sys.stderr)
         for proc in list(children):
             stop_tree(proc, {}, 60.0)
@@ -723,12 +773,31 @@ def main() -> int:
             results.setdefault(name, {})
             for stack in STACKS:
                 results[name].setdefault(stack, {"ok": False, "goals": [], "error": "interrupted"})
-    finally:
-        if not args.keep:
-            shutil.rmtree(tmp, ignore_errors=True)
+        return results, sent_total, True
+    return results, sent_total, False
 
-    if interrupted:
-        print("\ninterrupted: the figures below count only what finished")
+
+def _run_stack(name: str, info: Dict[str, Any], stack: str, sent: int, args: argparse.Namespace, tmp: str,
+               started: float, children: List[subprocess.Popen]) -> Dict[str, Any]:
+    """One stack on one map, in its worker (progress on stderr)."""
+    if "error" in info:
+        return {"ok": False, "goals": [], "error": f"map not made: {info['error']}"}
+    t0 = time.monotonic()
+    print(f"[{time.monotonic() - started:5.0f} s] {name}: {LABEL[stack]} stack (nav {stack}) ...",
+          file=sys.stderr, flush=True)
+    spec = dict(info, nav=stack, sim=args.sim, goal_timeout=args.goal_timeout, plan_calls=args.plan_calls,
+                startup_timeout=args.startup_timeout, dir=os.path.join(tmp, f"{name}_{stack}"))
+    r = run_worker(spec, children)
+    print(f"[{time.monotonic() - started:5.0f} s] {name}: {LABEL[stack]} done in "
+          f"{time.monotonic() - t0:.0f} s: {len(reached_times(r))}/{sent} reached"
+          + (f"; {r['error'].splitlines()[0][:160]}" if r.get("error") else ""),
+          file=sys.stderr, flush=True)
+    return r
+
+
+def _print_totals(results: Dict[str, Dict[str, Dict[str, Any]]], sent_total: int, robots: int,
+                  started: float) -> None:
+    """The table over every map, then the summary line."""
     print(f"\ntotal over {len(results)} map(s), {sent_total} goals per stack "
           f"({time.monotonic() - started:.0f} s wall):")
     print(f"  {'stack':5s} {'reached':>9s} {'mean_s':>6s} {'driven_m':>8s} {'wall/robot contacts':>19s} {'mb%':>5s} "
@@ -740,8 +809,8 @@ def main() -> int:
         wall = sum(r.get("wall_s", 0.0) for r in rs if r.get("ok"))
         cpu_mb = sum(r["cpu_s"]["move_base"] for r in rs if r.get("ok"))
         cpu_all = sum(sum(r["cpu_s"].values()) for r in rs if r.get("ok"))
-        mb = 100.0 * cpu_mb / wall / args.robots if wall > 0 else None
-        mbfl = 100.0 * cpu_all / wall / args.robots if wall > 0 else None
+        mb = 100.0 * cpu_mb / wall / robots if wall > 0 else None
+        mbfl = 100.0 * cpu_all / wall / robots if wall > 0 else None
         plans = [r["plan_ms"] for r in rs if r.get("plan_ms") is not None]
         per_map = " ".join(f"{m}={len(reached_times(results[m][s]))}" for m in results if s in results[m])
         print(f"  {LABEL[s]:5s} {len(times):>4d}/{sent_total:<4d} {fmt(mean(times)):>6s} "
@@ -756,8 +825,6 @@ def main() -> int:
     print(f"nav_compare: real_succeeded={summary['ros'][0]} lite_succeeded={summary['lite'][0]} "
           f"real_mean_s={num(summary['ros'][1])} lite_mean_s={num(summary['lite'][1])} "
           f"real_cpu_pct={num(summary['ros'][2])} lite_cpu_pct={num(summary['lite'][2])}")
-    return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -95,6 +95,55 @@ def matmul_peaks(clock: str, n: int = 2048, repeats: int = 5) -> Dict[str, float
     return peaks
 
 
+def _more_variants(model: UNet, x: torch.Tensor) -> Dict[str, Callable[[], torch.Tensor]]:
+    """The variants between naive and fast: inference mode, BatchNorm folded, channels-last, bf16, TorchScript."""
+    folded = fold_batchnorm(model)
+    folded_cl = fold_batchnorm(model).to(memory_format=torch.channels_last)
+    x_cl = x.contiguous(memory_format=torch.channels_last)
+
+    def inference_mode_only() -> torch.Tensor:
+        with torch.inference_mode():
+            return model(x)
+
+    def fold_only() -> torch.Tensor:
+        with torch.inference_mode():
+            return folded(x)
+
+    def fold_cl() -> torch.Tensor:
+        with torch.inference_mode():
+            return folded_cl(x_cl)
+
+    variants: Dict[str, Callable[[], torch.Tensor]] = {
+        "inference_mode": inference_mode_only, "bn_folded": fold_only, "bn_folded+channels_last": fold_cl,
+    }
+    if bf16_supported():
+        def naive_autocast() -> torch.Tensor:
+            with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+                return model(x)
+
+        jit_net = FastUNet(model, precision="auto", jit=True)
+        variants.update({"bf16_autocast_only": naive_autocast, "fast+torchscript": lambda: jit_net(x)})
+    else:
+        jit_net = FastUNet(model, precision="fp32", jit=True)
+        variants["fast+torchscript"] = lambda: jit_net(x)
+    return variants
+
+
+def _median_ms(variants: Dict[str, Callable[[], torch.Tensor]],
+               repeats: int) -> Tuple[Dict[str, float], Dict[str, float]]:
+    """Median wall and CPU milliseconds of each variant over ``repeats`` interleaved runs."""
+    wall: Dict[str, List[float]] = {name: [] for name in variants}
+    cpu: Dict[str, List[float]] = {name: [] for name in variants}
+    for _ in range(repeats):
+        for name, fn in variants.items():
+            w, c = _timed(fn)
+            wall[name].append(w)
+            cpu[name].append(c)
+    wall_ms = {name: statistics.median(ts) * 1000 for name, ts in wall.items()}
+    cpu_ms = {name: statistics.median(ts) * 1000 for name, ts in cpu.items()}
+    return wall_ms, cpu_ms
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--size", type=int, default=512)
@@ -138,45 +187,10 @@ def main() -> None:
     fast_net = FastUNet(model, precision="auto")
     variants: Dict[str, Callable[[], torch.Tensor]] = {"naive": naive, "fast": lambda: fast_net(x)}
     if not args.no_variants:
-        folded = fold_batchnorm(model)
-        folded_cl = fold_batchnorm(model).to(memory_format=torch.channels_last)
-        x_cl = x.contiguous(memory_format=torch.channels_last)
-
-        def inference_mode_only() -> torch.Tensor:
-            with torch.inference_mode():
-                return model(x)
-
-        def fold_only() -> torch.Tensor:
-            with torch.inference_mode():
-                return folded(x)
-
-        def fold_cl() -> torch.Tensor:
-            with torch.inference_mode():
-                return folded_cl(x_cl)
-
-        variants.update({"inference_mode": inference_mode_only, "bn_folded": fold_only,
-                         "bn_folded+channels_last": fold_cl})
-        if bf16_supported():
-            def naive_autocast() -> torch.Tensor:
-                with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
-                    return model(x)
-
-            jit_net = FastUNet(model, precision="auto", jit=True)
-            variants.update({"bf16_autocast_only": naive_autocast, "fast+torchscript": lambda: jit_net(x)})
-        else:
-            jit_net = FastUNet(model, precision="fp32", jit=True)
-            variants["fast+torchscript"] = lambda: jit_net(x)
+        variants.update(_more_variants(model, x))
 
     outputs = {name: fn() for name, fn in variants.items()}  # warm-up (oneDNN primitives, traces)
-    wall: Dict[str, List[float]] = {name: [] for name in variants}
-    cpu: Dict[str, List[float]] = {name: [] for name in variants}
-    for _ in range(args.repeats):
-        for name, fn in variants.items():
-            w, c = _timed(fn)
-            wall[name].append(w)
-            cpu[name].append(c)
-    wall_ms = {name: statistics.median(ts) * 1000 for name, ts in wall.items()}
-    cpu_ms = {name: statistics.median(ts) * 1000 for name, ts in cpu.items()}
+    wall_ms, cpu_ms = _median_ms(variants, args.repeats)
     med = wall_ms if args.clock == "wall" else cpu_ms
 
     ref = outputs["naive"][0, 0].float().numpy() > 0

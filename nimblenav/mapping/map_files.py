@@ -254,10 +254,10 @@ def grid_from_mask(free: np.ndarray, unknown: Optional[np.ndarray] = None) -> np
         raise ValueError(f"free-space mask must be a non-empty 2-D array, got shape {free.shape}")
     grid = np.where(free, FREE, OCCUPIED).astype(np.int8)
     if unknown is not None:
-        unknown = np.asarray(unknown, dtype=bool)
-        if unknown.shape != free.shape:
-            raise ValueError(f"unknown mask shape {unknown.shape} differs from free mask {free.shape}")
-        grid[unknown] = UNKNOWN
+        unknown_mask = np.asarray(unknown, dtype=bool)
+        if unknown_mask.shape != free.shape:
+            raise ValueError(f"unknown mask shape {unknown_mask.shape} differs from free mask {free.shape}")
+        grid[unknown_mask] = UNKNOWN
     return np.ascontiguousarray(grid[::-1])
 
 

@@ -216,6 +216,7 @@ class MissionScheduler:
             # The goal already ended on our side (timeout); move_base has now let go of it.
             self._set_idle(info, now)
             return True
+        assert info.goal_id is not None  # a busy agent always carries its goal
         tracker = self.trackers[info.goal_id]
         self._finish(tracker, info, outcome, text, now)
         return True
@@ -223,7 +224,8 @@ class MissionScheduler:
     def on_feedback(self, agent: str, token: int, x: float, y: float) -> None:
         """move_base's feedback pose for the goal ``token`` (adds to the travelled length)."""
         info = self.agents.get(agent)
-        if info is not None and info.token == token and info.status is AgentStatus.BUSY:
+        if (info is not None and info.token == token and info.status is AgentStatus.BUSY
+                and info.goal_id is not None):
             self.trackers[info.goal_id].feedback(x, y)
 
     def on_agent_lost(self, agent: str, reason: str) -> None:
@@ -487,13 +489,13 @@ class MissionScheduler:
                 pool.remove(retry)
         if not free or not pool:
             return commands
-        cost, planned = self._cost_matrix(free, pool)
+        cost, lengths = self._cost_matrix(free, pool)
         pairs = hungarian_assign([a.name for a in free], [t.goal_id for t in pool], cost)
         by_agent = {a.name: a for a in free}
         by_goal = {t.goal_id: t for t in pool}
         for agent, goal_id, _ in pairs:
-            length = planned.get((agent, goal_id))
-            if (agent, goal_id) not in planned:
+            length = lengths.get((agent, goal_id))
+            if (agent, goal_id) not in lengths:
                 length = self._cost(agent, by_goal[goal_id])  # ranked out, but chosen: plan it now
             commands.append(self._send(by_agent[agent], by_goal[goal_id], now, length))
         if pairs:

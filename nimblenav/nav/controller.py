@@ -105,6 +105,12 @@ def _distinct(trajs: np.ndarray) -> np.ndarray:
     return out
 
 
+_IDENTITY = Pose2D(0.0, 0.0, 0.0)
+
+# a chosen command: (vx, vth, its trimmed trajectory)
+_Choice = Tuple[float, float, np.ndarray]
+
+
 def _trimmed(traj: np.ndarray) -> np.ndarray:
     """One rollout without its padding (the repeats of its last pose)."""
     return traj[_distinct(traj[None])[0]] if len(traj) > 1 else traj
@@ -218,21 +224,21 @@ class TrajectoryPlanner:
         mcp: Optional[MCP] = None
         out = []
         for seeds in seed_sets:
-            seeds = [tuple(s) for s in seeds if np.isfinite(weights[s[0], s[1]])]
-            if not seeds:
+            starts = [tuple(s) for s in seeds if np.isfinite(weights[s[0], s[1]])]
+            if not starts:
                 out.append(np.full(weights.shape, np.inf))
                 continue
             if mcp is None:
                 mcp = MCP(weights, fully_connected=False)
-            cum, _ = mcp.find_costs(seeds)
+            cum, _ = mcp.find_costs(starts)
             # MCP counts the seed cell's own cost; MapGrid starts seeds at 0 (seeds share one weight
             # but for the fallback of _best_trajectory, where the cheapest stands for all)
-            out.append(cum - min(weights[s] for s in seeds))
+            out.append(cum - min(weights[s] for s in starts))
         return out
 
     # ------------------------------------------------------------------ main entry
     def compute(self, costmap: Costmap, robot: Pose2D, velocity: Tuple[float, float],
-                to_local: Pose2D = (0.0, 0.0, 0.0), robot_global: Optional[Pose2D] = None) -> ControlResult:
+                to_local: Pose2D = _IDENTITY, robot_global: Optional[Pose2D] = None) -> ControlResult:
         """One control cycle.
 
         Args:
@@ -248,18 +254,19 @@ class TrajectoryPlanner:
         if robot_global is None:
             c, s = math.cos(-to_local[2]), math.sin(-to_local[2])
             dx, dy = robot[0] - to_local[0], robot[1] - to_local[1]
-            robot_global = (c * dx - s * dy, s * dx + c * dy, robot[2] - to_local[2])
+            robot_global = Pose2D(c * dx - s * dy, s * dx + c * dy, robot[2] - to_local[2])
         if p.prune_plan:
             self._prune(robot_global)
         plan = self._local_plan(costmap, robot, to_local)
         goal = transform_poses(to_local, self.global_plan[-1:])[0]
+        goal_yaw = float(goal[2])
         vx, vth = velocity
         dist_goal = math.hypot(goal[0] - robot[0], goal[1] - robot[1])
 
         if self.xy_latch or dist_goal <= p.xy_goal_tolerance:
             if p.latch_xy_goal_tolerance:
                 self.xy_latch = True
-            if abs(shortest_angular_distance(robot[2], goal[2])) <= p.yaw_goal_tolerance:
+            if abs(shortest_angular_distance(robot[2], goal_yaw)) <= p.yaw_goal_tolerance:
                 # reached_goal_ is set on the yaw alone, the command is zero
                 self.rotating_to_goal = False
                 self.xy_latch = False
@@ -269,7 +276,7 @@ class TrajectoryPlanner:
             if not self.rotating_to_goal and not stopped:
                 return self._stop_with_acc_limits(costmap, robot, vx, vth, plan)
             self.rotating_to_goal = True
-            return self._rotate_to_goal(costmap, robot, vth, goal[2], plan)
+            return self._rotate_to_goal(costmap, robot, vth, goal_yaw, plan)
 
         return self._best_trajectory(costmap, robot, vx, vth, plan, dist_goal)
 
@@ -388,26 +395,11 @@ class TrajectoryPlanner:
 
     def _best_trajectory(self, costmap: Costmap, robot: Pose2D, vx: float, vth: float, plan: np.ndarray,
                          dist_goal: float) -> ControlResult:
-        p = self.params
-        # MapGrid: distance fields from the plan cells and from the local goal
-        mx, my, inside = costmap.world_to_cells(plan[:, :2])
-        if not inside.any():
+        fields = self._plan_fields(costmap, plan)
+        if fields is None:
             return ControlResult(ok=False, reason="The plan does not cross the local costmap.", local_plan=plan)
-        cells = np.unique(np.column_stack((my[inside], mx[inside])), axis=0)
-        last = np.nonzero(inside)[0][-1]
-        weights, band = self._step_costs(costmap)
-        # plan cells in the side band are no targets (the robot's sides cannot be there), unless
-        # the whole local plan is in it
-        roomy = ~band[cells[:, 0], cells[:, 1]]
-        if roomy.any():
-            cells = cells[roomy]
-        path_f, goal_f = self._distance_fields(weights, cells, np.array([[my[last], mx[last]]]))
-
-        if self.escaping and self.escape_origin is not None:
-            moved = math.hypot(robot[0] - self.escape_origin[0], robot[1] - self.escape_origin[1])
-            turned = abs(shortest_angular_distance(self.escape_origin[2], robot[2]))
-            if moved > p.escape_reset_dist or turned > p.escape_reset_theta:
-                self.escaping = False
+        path_f, goal_f = fields
+        self._update_escaping(robot)
 
         # Deliberate difference: where the padded footprint already touches a lethal cell (a graze
         # of a millimetre between two rollout samples, or an obstacle that just appeared) every
@@ -417,8 +409,50 @@ class TrajectoryPlanner:
         self._check_fp = None
         if footprint_cost(costmap, np.array([robot]))[0] < 0:
             self._check_fp = _body(costmap)
+        vx_s, vth_s, min_vth, max_vth = self._velocity_window(vx, vth, dist_goal)
         best_cost, best = -1.0, None
-        # the dynamic window: what the acceleration limits reach in one control period (dwa) or sim_time
+        # while escaping TrajectoryPlanner tries no forward motion, only the rotations
+        if not self.escaping:
+            best_cost, best = self._best_forward(costmap, robot, vx_s, vth_s, path_f, goal_f)
+        best_cost, best = self._best_rotation(costmap, robot, min_vth, max_vth, path_f, goal_f, best_cost, best)
+        if best is not None:
+            self._guard_rotation(robot, best[0], best[1])
+            self._reset_oscillation_flags(robot)
+            return ControlResult(ok=True, vx=best[0], vth=best[1], trajectory=best[2], local_plan=plan)
+        return self._back_up(costmap, robot, plan, path_f, goal_f)
+
+    def _plan_fields(self, costmap: Costmap, plan: np.ndarray) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+        """MapGrid's distance fields from the plan cells and from the local goal (None: no plan cell inside)."""
+        mx, my, inside = costmap.world_to_cells(plan[:, :2])
+        if not inside.any():
+            return None
+        cells = np.unique(np.column_stack((my[inside], mx[inside])), axis=0)
+        last = np.nonzero(inside)[0][-1]
+        weights, band = self._step_costs(costmap)
+        # plan cells in the side band are no targets (the robot's sides cannot be there), unless
+        # the whole local plan is in it
+        roomy = ~band[cells[:, 0], cells[:, 1]]
+        if roomy.any():
+            cells = cells[roomy]
+        path_f, goal_f = self._distance_fields(weights, cells, np.array([[my[last], mx[last]]]))
+        return path_f, goal_f
+
+    def _update_escaping(self, robot: Pose2D) -> None:
+        """Leaves escape mode once the robot has moved or turned far enough from where it began."""
+        p = self.params
+        if self.escaping and self.escape_origin is not None:
+            moved = math.hypot(robot[0] - self.escape_origin[0], robot[1] - self.escape_origin[1])
+            turned = abs(shortest_angular_distance(self.escape_origin[2], robot[2]))
+            if moved > p.escape_reset_dist or turned > p.escape_reset_theta:
+                self.escaping = False
+
+    def _velocity_window(self, vx: float, vth: float,
+                         dist_goal: float) -> Tuple[np.ndarray, np.ndarray, float, float]:
+        """The dynamic window: what the acceleration limits reach in one control period (dwa) or sim_time.
+
+        Returns the forward speed samples, the turn rate samples and the turn rate bounds.
+        """
+        p = self.params
         window = p.sim_period if p.dwa else p.sim_time
         max_vx = max(min(p.max_vel_x, dist_goal / p.sim_time, vx + p.acc_lim_x * window), p.min_vel_x)
         min_vx = min(max(p.min_vel_x, vx - p.acc_lim_x * window), max_vx)
@@ -426,18 +460,29 @@ class TrajectoryPlanner:
         min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * window)
         vx_s = np.linspace(min_vx, max_vx, p.vx_samples) if p.vx_samples > 1 else np.array([min_vx])
         vth_s = np.linspace(min_vth, max_vth, p.vtheta_samples) if p.vtheta_samples > 1 else np.array([min_vth])
-        # while escaping TrajectoryPlanner tries no forward motion, only the rotations
-        if not self.escaping:
-            # the straight rollout first, then the turning ones, for every speed (createTrajectories order)
-            vxs = np.repeat(vx_s, len(vth_s) + 1)
-            vths = np.tile(np.concatenate(([0.0], vth_s)), len(vx_s))
-            trajs = self._rollout(robot, vxs, vths)
-            costs = self._score(costmap, trajs, path_f, goal_f)
-            i = self._pick_avoiding_dead_ends(costmap, robot, vxs, vths, costs)
-            if i is not None:
-                best_cost, best = float(costs[i]), (float(vxs[i]), float(vths[i]), _trimmed(trajs[i]))
+        return vx_s, vth_s, min_vth, max_vth
 
-        # in-place rotations, preferring the one that ends facing the goal (heading_lookahead)
+    def _best_forward(self, costmap: Costmap, robot: Pose2D, vx_s: np.ndarray, vth_s: np.ndarray,
+                      path_f: np.ndarray, goal_f: np.ndarray) -> Tuple[float, Optional[_Choice]]:
+        """The best forward rollout (cost -1 and None where none is legal)."""
+        # the straight rollout first, then the turning ones, for every speed (createTrajectories order)
+        vxs = np.repeat(vx_s, len(vth_s) + 1)
+        vths = np.tile(np.concatenate(([0.0], vth_s)), len(vx_s))
+        trajs = self._rollout(robot, vxs, vths)
+        costs = self._score(costmap, trajs, path_f, goal_f)
+        i = self._pick_avoiding_dead_ends(costmap, robot, vxs, vths, costs)
+        if i is None:
+            return -1.0, None
+        return float(costs[i]), (float(vxs[i]), float(vths[i]), _trimmed(trajs[i]))
+
+    def _best_rotation(self, costmap: Costmap, robot: Pose2D, min_vth: float, max_vth: float,
+                       path_f: np.ndarray, goal_f: np.ndarray, best_cost: float,
+                       best: Optional[_Choice]) -> Tuple[float, Optional[_Choice]]:
+        """In-place rotations, preferring the one that ends facing the goal (heading_lookahead).
+
+        A rotation replaces ``best`` only where it costs no more; returns the (cost, choice) kept.
+        """
+        p = self.params
         dvth = (max_vth - min_vth) / max(1, p.vtheta_samples - 1)
         rot = np.array([min_vth + i * dvth for i in range(p.vtheta_samples)])
         rot_lim = np.where(rot > 0, np.maximum(rot, p.min_in_place_vel_theta),
@@ -455,30 +500,38 @@ class TrajectoryPlanner:
                                         ey + p.heading_lookahead * math.sin(eth))
             if cell is None:
                 continue
-            ahead = goal_f[cell[1], cell[0]]
+            ahead = float(goal_f[cell[1], cell[0]])
             allowed = (rot[i] < 0 and not self.stuck_left) or (rot[i] > 0 and not self.stuck_right)
             if ahead < heading_dist and allowed:
                 heading_dist = ahead
                 best_cost, best = float(rcosts[i]), (0.0, float(rot_lim[i]), _trimmed(rtrajs[i]))
-        if best is not None:
-            # TrajectoryPlanner's guard against rotating back and forth in place: a second rotation
-            # the same way in a row forbids the other way until the robot has moved away
-            if not best[0] > 0:
-                if best[1] < 0:
-                    self.stuck_right = self.stuck_right or self.rotating_right
-                    self.rotating_right = True
-                elif best[1] > 0:
-                    self.stuck_left = self.stuck_left or self.rotating_left
-                    self.rotating_left = True
-                self.prev_xy = (robot[0], robot[1])
-            self._reset_oscillation_flags(robot)
-            return ControlResult(ok=True, vx=best[0], vth=best[1], trajectory=best[2], local_plan=plan)
+        return best_cost, best
 
-        # nothing legal: back up slowly, as TrajectoryPlanner does. Deliberate difference: it backs up
-        # even when the footprint would hit something (it turns cost -1 into 1); here the backward
-        # rollout must be legal for the next two control periods (each cycle checks again, and the
-        # Burger stops from escape_vel well within one), so the robot never drives into an obstacle
-        # and, when even that is illegal, move_base's controller_patience / recovery path takes over.
+    def _guard_rotation(self, robot: Pose2D, vx: float, vth: float) -> None:
+        """TrajectoryPlanner's guard against rotating back and forth in place.
+
+        A second rotation the same way in a row forbids the other way until the robot has moved away.
+        """
+        if not vx > 0:
+            if vth < 0:
+                self.stuck_right = self.stuck_right or self.rotating_right
+                self.rotating_right = True
+            elif vth > 0:
+                self.stuck_left = self.stuck_left or self.rotating_left
+                self.rotating_left = True
+            self.prev_xy = (robot[0], robot[1])
+
+    def _back_up(self, costmap: Costmap, robot: Pose2D, plan: np.ndarray, path_f: np.ndarray,
+                 goal_f: np.ndarray) -> ControlResult:
+        """Nothing legal: back up slowly, as TrajectoryPlanner does.
+
+        Deliberate difference: it backs up even when the footprint would hit something (it turns
+        cost -1 into 1); here the backward rollout must be legal for the next two control periods
+        (each cycle checks again, and the Burger stops from escape_vel well within one), so the
+        robot never drives into an obstacle and, when even that is illegal, move_base's
+        controller_patience / recovery path takes over.
+        """
+        p = self.params
         btraj = self._rollout(robot, np.array([p.escape_vel]), np.array([0.0]))
         bcost = self._score(costmap, btraj, path_f, goal_f)[0]
         self._reset_oscillation_flags(robot)

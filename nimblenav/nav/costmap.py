@@ -88,7 +88,7 @@ def inflate(base: np.ndarray, resolution: float, inscribed_radius: float, inflat
     far = len(table) - 1
     np.minimum(dist, math.sqrt(far), out=dist)  # beyond the radius: all one entry (and no overflow)
     k = np.rint(dist * dist).astype(np.intp)
-    cost = table.take(k)
+    cost: np.ndarray = table.take(k)
     unknown = base == NO_INFORMATION
     out = np.maximum(base, cost)
     if unknown.any():

@@ -33,6 +33,7 @@ from functools import lru_cache
 from typing import Optional, Sequence, Tuple
 
 import numpy as np
+import numpy.typing as npt
 
 from nimblenav.nav.cost_values import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION
 
@@ -58,13 +59,13 @@ def polygon(footprint: np.ndarray, robot_radius: float) -> np.ndarray:
     return circle(robot_radius) if len(fp) < 3 else fp
 
 
-def pad(footprint: np.ndarray, padding: float) -> np.ndarray:
+def pad(footprint: npt.ArrayLike, padding: float) -> np.ndarray:
     """costmap_2d::padFootprint: every point moved outwards by ``padding`` along the signs of x and y."""
     fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
     return fp + np.sign(fp) * float(padding)
 
 
-def unpad(footprint: np.ndarray, padding: float) -> np.ndarray:
+def unpad(footprint: npt.ArrayLike, padding: float) -> np.ndarray:
     """``pad`` undone: the robot's body from the costmap's padded footprint (a point keeps its sign)."""
     fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
     return fp - np.sign(fp) * float(padding)
@@ -103,18 +104,22 @@ def _cell_coords(poses: np.ndarray, outline: np.ndarray, origin: Sequence[float]
     undoes it on the integer cells, so it and ``footprint_cost`` read bit-identical coordinates.
     ``fx``, ``fy``, ``tmp``: (M + 1, N) scratch arrays to write into (else new ones).
     """
+    xs: np.ndarray
+    ys: np.ndarray
     if fx is None or fy is None or tmp is None:
-        fx, fy, tmp = (np.empty((len(outline), len(poses))) for _ in range(3))
+        xs, ys, tmp = (np.empty((len(outline), len(poses))) for _ in range(3))
+    else:
+        xs, ys = fx, fy
     inv = 1.0 / resolution
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     ux, uy = outline[:, 0:1] * inv, outline[:, 1:2] * inv
-    np.multiply(c, ux, out=fx)
-    fx -= np.multiply(s, uy, out=tmp)
-    fx += (poses[:, 0] - origin[0]) * inv + 1.0
-    np.multiply(s, ux, out=fy)
-    fy += np.multiply(c, uy, out=tmp)
-    fy += (poses[:, 1] - origin[1]) * inv + 1.0
-    return fx, fy
+    np.multiply(c, ux, out=xs)
+    xs -= np.multiply(s, uy, out=tmp)
+    xs += (poses[:, 0] - origin[0]) * inv + 1.0
+    np.multiply(s, ux, out=ys)
+    ys += np.multiply(c, uy, out=tmp)
+    ys += (poses[:, 1] - origin[1]) * inv + 1.0
+    return xs, ys
 
 
 def _corner_beside(fx: np.ndarray, fy: np.ndarray, ixf: np.ndarray, iyf: np.ndarray,
@@ -127,8 +132,7 @@ def _corner_beside(fx: np.ndarray, fy: np.ndarray, ixf: np.ndarray, iyf: np.ndar
     end cells, so the rule needs no special case (a vertical step divides by zero: NaN, False).
     ``t``, ``y`` (float) and ``out`` (bool): (M, N) scratch arrays to write into (else new ones).
     """
-    if t is None or y is None:
-        t, y = np.empty(ixf[1:].shape), np.empty(ixf[1:].shape)
+    t, y = (t, y) if t is not None and y is not None else (np.empty(ixf[1:].shape), np.empty(ixf[1:].shape))
     with np.errstate(invalid="ignore", divide="ignore"):
         np.maximum(ixf[:-1], ixf[1:], out=t)
         t -= fx[:-1]
@@ -241,7 +245,7 @@ def footprint_cost(grid: np.ndarray, origin: Sequence[float], resolution: float,
     inv = 1.0 / resolution
     cx = (poses[:, 0] - origin[0]) * inv
     cy = (poses[:, 1] - origin[1]) * inv
-    centre = flat.take(_padded_index(cx, cy, w2, h2))
+    centre: np.ndarray = flat.take(_padded_index(cx, cy, w2, h2))
     if len(fp) < 3:
         return np.where(centre >= INSCRIBED_INFLATED_OBSTACLE, -1, centre.astype(np.int32)).astype(np.int32)
     inside = (cx >= 0) & (cx < w2 - 2) & (cy >= 0) & (cy < h2 - 2)

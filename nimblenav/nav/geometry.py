@@ -64,13 +64,13 @@ def quaternion_problem(x: float, y: float, z: float, w: float) -> str:
 def compose(a: Pose2D, b: Pose2D) -> Pose2D:
     """Pose ``a * b``: ``b`` expressed in ``a``'s frame, returned in ``a``'s parent frame."""
     c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], normalize_angle(a[2] + b[2]))
+    return Pose2D(a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], normalize_angle(a[2] + b[2]))
 
 
 def inverse(a: Pose2D) -> Pose2D:
     """Inverse of a planar pose."""
     c, s = math.cos(a[2]), math.sin(a[2])
-    return (-c * a[0] - s * a[1], s * a[0] - c * a[1], normalize_angle(-a[2]))
+    return Pose2D(-c * a[0] - s * a[1], s * a[0] - c * a[1], normalize_angle(-a[2]))
 
 
 def transform_points(pose: Pose2D, points: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass, field
-from typing import List, Optional, Tuple
+from typing import List, Optional, Tuple, Union
 
 import cv2
 import numpy as np
@@ -193,7 +193,7 @@ class GoalSearch:
         """
         assert self._trace is not None
         w = self._costs.shape[1]
-        trace = memoryview(self._trace)  # plain int indexing, no numpy scalar per step
+        trace = self._trace.data  # a memoryview: plain int indexing, no numpy scalar per step
         steps = self._flat_steps
         idx = cell[0] * w + cell[1]
         out = [idx]
@@ -359,7 +359,7 @@ def segment_costs(cost_grid: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
     rows = np.rint(a[seg, 0] + t * d[seg, 0])
     cols = np.rint(a[seg, 1] + t * d[seg, 1])
     flat = (rows * cost_grid.shape[1] + cols).astype(np.intp)
-    c = np.take(np.ascontiguousarray(cost_grid).reshape(-1), flat)
+    c: np.ndarray = np.take(np.ascontiguousarray(cost_grid).reshape(-1), flat)
     # samples are uniform along each line, so their mean is the line's mean cost
     return np.add.reduceat(c, starts) / m * np.hypot(d[:, 0], d[:, 1])
 
@@ -488,24 +488,10 @@ class NavfnPlanner:
                   costs: Optional[np.ndarray] = None) -> PlanResult:
         """Plan from ``start`` to ``goal`` (world poses in the costmap frame) on ``costs`` (default: the master)."""
         grid = costmap.costs if costs is None else costs
-        if not all(math.isfinite(v) for v in (*start[:2], *goal[:2])):
-            return PlanResult(reason=f"The start {start[:2]} or goal {goal[:2]} position is not finite.")
-        s = costmap.world_to_map(start[0], start[1])
-        if s is None:
-            return PlanResult(reason="The robot's start position is off the global costmap. Planning will always "
-                                     "fail, are you sure the robot has been properly localized?")
-        g = costmap.world_to_map(goal[0], goal[1])
-        if g is None:
-            return PlanResult(reason="The goal sent to the navfn planner is off the global costmap. Planning will "
-                                     "always fail to this goal.")
-        goal_cost = int(grid[g[1], g[0]])
-        if goal_cost == NO_INFORMATION:
-            # Deliberate: real navfn with allow_unknown would plan into unknown space; a goal there
-            # is almost always a mistake on an overhead map, so it fails (and move_base aborts).
-            return PlanResult(reason=f"The goal ({goal[0]:.2f}, {goal[1]:.2f}) is in unknown space.")
-        if goal_cost >= INSCRIBED_INFLATED_OBSTACLE:
-            return PlanResult(reason=f"The goal ({goal[0]:.2f}, {goal[1]:.2f}) is in an occupied cell "
-                                     f"(cost {goal_cost}).")
+        ends = _endpoint_cells(costmap, grid, start, goal)
+        if isinstance(ends, str):
+            return PlanResult(reason=ends)
+        s, g = ends
         with self._lock:
             if self.coarse_factor > 1:
                 cost_grid = navfn_cost_grid(grid, self.params.allow_unknown)
@@ -535,6 +521,29 @@ class NavfnPlanner:
         xy[0] = start[:2]
         xy[-1] = goal[:2]
         return PlanResult(poses=poses_along(xy, goal[2]))
+
+
+def _endpoint_cells(costmap: Costmap, grid: np.ndarray, start: Tuple[float, float, float],
+                    goal: Tuple[float, float, float]) -> Union[str, Tuple[Tuple[int, int], Tuple[int, int]]]:
+    """The ``(mx, my)`` cells of ``start`` and ``goal`` on ``grid``, or why no plan can join them."""
+    if not all(math.isfinite(v) for v in (*start[:2], *goal[:2])):
+        return f"The start {start[:2]} or goal {goal[:2]} position is not finite."
+    s = costmap.world_to_map(start[0], start[1])
+    if s is None:
+        return ("The robot's start position is off the global costmap. Planning will always "
+                "fail, are you sure the robot has been properly localized?")
+    g = costmap.world_to_map(goal[0], goal[1])
+    if g is None:
+        return ("The goal sent to the navfn planner is off the global costmap. Planning will "
+                "always fail to this goal.")
+    goal_cost = int(grid[g[1], g[0]])
+    if goal_cost == NO_INFORMATION:
+        # Deliberate: real navfn with allow_unknown would plan into unknown space; a goal there
+        # is almost always a mistake on an overhead map, so it fails (and move_base aborts).
+        return f"The goal ({goal[0]:.2f}, {goal[1]:.2f}) is in unknown space."
+    if goal_cost >= INSCRIBED_INFLATED_OBSTACLE:
+        return f"The goal ({goal[0]:.2f}, {goal[1]:.2f}) is in an occupied cell (cost {goal_cost})."
+    return s, g
 
 
 def poses_along(xy: np.ndarray, goal_yaw: float) -> np.ndarray:

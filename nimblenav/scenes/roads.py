@@ -20,7 +20,7 @@ included); ``centerline`` is the Mnih-style label, the centrelines drawn 7 px th
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List, Tuple
+from typing import List, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -88,7 +88,7 @@ def _fractal_noise(rng: np.random.Generator, h: int, w: int, base: float, octave
     return (out - lo) / max(hi - lo, 1e-6)
 
 
-def _jitter(rng: np.random.Generator, bgr: Tuple[int, int, int], amount: float) -> np.ndarray:
+def _jitter(rng: np.random.Generator, bgr: Sequence[float], amount: float) -> np.ndarray:
     return np.clip(np.asarray(bgr, np.float32) + rng.normal(0.0, amount, 3), 0, 255)
 
 
@@ -300,7 +300,7 @@ def make_road_scene(
             off = seg.width / 2 + rng.uniform(6, 14) + size[1] / 2
             c = pts[i] + normal * off
             ang = np.degrees(np.arctan2(tangent[1], tangent[0])) + rng.normal(0, 4)
-            box = np.int32(cv2.boxPoints(((c[0], c[1]), (size[0], size[1]), ang)))
+            box = cv2.boxPoints(((c[0], c[1]), (size[0], size[1]), ang)).astype(np.int32)
             win = _window(box, w, h, pad=8)
             if win is None:
                 continue

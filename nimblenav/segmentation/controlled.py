@@ -225,30 +225,29 @@ def as_bgr(image: ImageInput, min_size: int = 1) -> np.ndarray:
             on a side (the pipeline's largest kernel).
         TypeError: an unsupported dtype (float images are ambiguous in range: convert them).
     """
-    if not isinstance(image, np.ndarray):
-        image = load_image(image)
-    if image.size == 0:
-        raise ValueError(f"image is empty (shape {image.shape})")
-    if image.ndim == 3 and image.shape[2] == 1:
-        image = image[..., 0]
-    if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (3, 4)):
-        raise ValueError(f"expected an (H, W), (H, W, 3) or (H, W, 4) image, got shape {image.shape}")
-    if image.dtype == np.bool_:
-        image = image.astype(np.uint8) * 255
-    elif image.dtype == np.uint16:
-        image = ((image.astype(np.uint32) + 128) // 257).astype(np.uint8)
-    elif image.dtype != np.uint8:
-        raise TypeError(f"expected a uint8 or uint16 image, got dtype {image.dtype}; scale float "
+    arr: np.ndarray = image if isinstance(image, np.ndarray) else load_image(image)
+    if arr.size == 0:
+        raise ValueError(f"image is empty (shape {arr.shape})")
+    if arr.ndim == 3 and arr.shape[2] == 1:
+        arr = arr[..., 0]
+    if arr.ndim not in (2, 3) or (arr.ndim == 3 and arr.shape[2] not in (3, 4)):
+        raise ValueError(f"expected an (H, W), (H, W, 3) or (H, W, 4) image, got shape {arr.shape}")
+    if arr.dtype == np.bool_:
+        arr = arr.astype(np.uint8) * 255
+    elif arr.dtype == np.uint16:
+        arr = ((arr.astype(np.uint32) + 128) // 257).astype(np.uint8)
+    elif arr.dtype != np.uint8:
+        raise TypeError(f"expected a uint8 or uint16 image, got dtype {arr.dtype}; scale float "
                         "images to 0..255 and convert with .astype(np.uint8)")
-    if image.ndim == 2:
-        image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
-    elif image.shape[2] == 4:
-        image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
-    height, width = image.shape[:2]
+    if arr.ndim == 2:
+        arr = cv2.cvtColor(arr, cv2.COLOR_GRAY2BGR)
+    elif arr.shape[2] == 4:
+        arr = cv2.cvtColor(arr, cv2.COLOR_BGRA2BGR)
+    height, width = arr.shape[:2]
     if min(height, width) < min_size:
         raise ValueError(f"image is {width}x{height} px, smaller than the {min_size}x{min_size} kernel; "
                          "use a larger image or smaller kernels (ControlledParams)")
-    return np.ascontiguousarray(image)
+    return np.ascontiguousarray(arr)
 
 
 def _fill_contours(shape: Tuple[int, int], contours: List[np.ndarray]) -> np.ndarray:

@@ -70,6 +70,8 @@ def write_figures(result: ControlledResult, out_dir: str) -> List[str]:
     """Write the stage PNGs and summary.json of a faithful ``result`` into ``out_dir``; return paths."""
     if result.fast:
         raise ValueError("figures need the faithful stages: run without fast=True")
+    if result.otsu_input is None or result.otsu is None:
+        raise ValueError("figures need the faithful stages: this result has no Otsu stage")
     paths = []
 
     def put(name: str, image: np.ndarray) -> None:

@@ -41,7 +41,7 @@ class GridMap:
             raise ValueError(f"resolution must be a positive number of metres per cell, got {resolution}")
         if len(origin) < 2 or not np.all(np.isfinite(np.asarray(origin[:2], dtype=float))):
             raise ValueError(f"origin must be (x, y[, yaw]) with finite numbers, got {origin}")
-        signed = data.astype(np.int16)  # int8 data may also arrive as 0..255 (uint8 views)
+        signed: np.ndarray = data.astype(np.int16)  # int8 data may also arrive as 0..255 (uint8 views)
         signed[signed > 127] -= 256
         walls = signed >= occupied_threshold
         if unknown_is_occupied:

@@ -102,7 +102,7 @@ def _crossings(o_int: np.ndarray, frac: np.ndarray, d: np.ndarray, o_other: np.n
     else:
         own *= wp
         other += own
-    hit = np.take(flat, other.astype(np.int32))
+    hit: np.ndarray = np.take(flat, other.astype(np.int32))
     return np.where(hit, t, np.float32(np.inf)).min(axis=-1), t[..., -1]
 
 

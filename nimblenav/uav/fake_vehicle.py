@@ -26,7 +26,7 @@ import math
 import socket
 import threading
 import time
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from nimblenav.uav import telemetry as tm
 from nimblenav.uav._mav import mavlink, mavutil
@@ -265,57 +265,78 @@ class FakeVehicle:
 
     def _command(self, msg: Any) -> Tuple[int, Any]:
         """Handle one command: (MAV_RESULT, optional follow-up sent after the ack)."""
-        cmd = msg.command
-        accepted, failed = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_FAILED
+        handlers: Dict[int, Callable[[Any, bool], Tuple[int, Any]]] = {
+            mavlink.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
+            mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
+            mavlink.MAV_CMD_NAV_TAKEOFF: self._cmd_takeoff,
+            mavlink.MAV_CMD_NAV_LAND: self._cmd_land,
+            mavlink.MAV_CMD_DO_REPOSITION: self._cmd_reposition,
+            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_message_interval,
+            mavlink.MAV_CMD_DO_DIGICAM_CONTROL: self._cmd_digicam,
+            mavlink.MAV_CMD_IMAGE_START_CAPTURE: self._cmd_image_capture,
+        }
+        handler = handlers.get(msg.command)
+        if handler is None:
+            return mavlink.MAV_RESULT_UNSUPPORTED, None
         airborne = self.armed and self.ned[2] < -0.5
-        if cmd == mavlink.MAV_CMD_DO_SET_MODE:
-            name = _MODE_NAMES.get(int(msg.param2))
-            if name is None or not int(msg.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                return mavlink.MAV_RESULT_DENIED, None
-            self.mode = name
-            if name == "LAND":
-                self._start_landing()
-            return accepted, None
-        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            if msg.param1 == 1:
-                self.armed = True
-            elif msg.param1 == 0:
-                if airborne:
-                    return failed, None  # no disarming in flight without force
-                self.armed = False
-            else:
-                return mavlink.MAV_RESULT_DENIED, None
-            return accepted, None
-        if cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
-            if not (self.armed and self.mode == "GUIDED") or airborne or msg.param7 <= 0:
-                return failed, None
-            self.target_ned = [self.ned[0], self.ned[1], -float(msg.param7)]
-            return accepted, None
-        if cmd == mavlink.MAV_CMD_NAV_LAND:
-            self.mode = "LAND"
+        return handler(msg, airborne)
+
+    def _cmd_set_mode(self, msg: Any, airborne: bool) -> Tuple[int, Any]:
+        name = _MODE_NAMES.get(int(msg.param2))
+        if name is None or not int(msg.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return mavlink.MAV_RESULT_DENIED, None
+        self.mode = name
+        if name == "LAND":
             self._start_landing()
-            return accepted, None
-        if cmd == mavlink.MAV_CMD_DO_REPOSITION and mtype_is(msg, "COMMAND_INT"):
-            if not (airborne and self.mode == "GUIDED"):
-                return failed, None
-            self._set_target(msg.x * 1e-7, msg.y * 1e-7, msg.z)
-            return accepted, None
-        if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            msg_id, period_us = int(msg.param1), msg.param2
-            if period_us < 0:
-                self.intervals[msg_id] = 0.0
-            else:
-                self.intervals[msg_id] = 1.0 / self.config.default_rate_hz if period_us == 0 else period_us * 1e-6
-            return accepted, None
-        if cmd == mavlink.MAV_CMD_DO_DIGICAM_CONTROL:
-            if msg.param5 != 1:
-                return accepted, None
-            return accepted, self._camera_feedback
-        if cmd == mavlink.MAV_CMD_IMAGE_START_CAPTURE:
-            if msg.param3 != 1:
-                return mavlink.MAV_RESULT_DENIED, None  # only single shots
-            return accepted, self._image_captured
-        return mavlink.MAV_RESULT_UNSUPPORTED, None
+        return mavlink.MAV_RESULT_ACCEPTED, None
+
+    def _cmd_arm_disarm(self, msg: Any, airborne: bool) -> Tuple[int, Any]:
+        if msg.param1 == 1:
+            self.armed = True
+        elif msg.param1 == 0:
+            if airborne:
+                return mavlink.MAV_RESULT_FAILED, None  # no disarming in flight without force
+            self.armed = False
+        else:
+            return mavlink.MAV_RESULT_DENIED, None
+        return mavlink.MAV_RESULT_ACCEPTED, None
+
+    def _cmd_takeoff(self, msg: Any, airborne: bool) -> Tuple[int, Any]:
+        if not (self.armed and self.mode == "GUIDED") or airborne or msg.param7 <= 0:
+            return mavlink.MAV_RESULT_FAILED, None
+        self.target_ned = [self.ned[0], self.ned[1], -float(msg.param7)]
+        return mavlink.MAV_RESULT_ACCEPTED, None
+
+    def _cmd_land(self, msg: Any, airborne: bool) -> Tuple[int, Any]:
+        self.mode = "LAND"
+        self._start_landing()
+        return mavlink.MAV_RESULT_ACCEPTED, None
+
+    def _cmd_reposition(self, msg: Any, airborne: bool) -> Tuple[int, Any]:
+        if not mtype_is(msg, "COMMAND_INT"):
+            return mavlink.MAV_RESULT_UNSUPPORTED, None  # its position needs COMMAND_INT's integers
+        if not (airborne and self.mode == "GUIDED"):
+            return mavlink.MAV_RESULT_FAILED, None
+        self._set_target(msg.x * 1e-7, msg.y * 1e-7, msg.z)
+        return mavlink.MAV_RESULT_ACCEPTED, None
+
+    def _cmd_message_interval(self, msg: Any, airborne: bool) -> Tuple[int, Any]:
+        msg_id, period_us = int(msg.param1), msg.param2
+        if period_us < 0:
+            self.intervals[msg_id] = 0.0
+        else:
+            self.intervals[msg_id] = 1.0 / self.config.default_rate_hz if period_us == 0 else period_us * 1e-6
+        return mavlink.MAV_RESULT_ACCEPTED, None
+
+    def _cmd_digicam(self, msg: Any, airborne: bool) -> Tuple[int, Any]:
+        if msg.param5 != 1:
+            return mavlink.MAV_RESULT_ACCEPTED, None
+        return mavlink.MAV_RESULT_ACCEPTED, self._camera_feedback
+
+    def _cmd_image_capture(self, msg: Any, airborne: bool) -> Tuple[int, Any]:
+        if msg.param3 != 1:
+            return mavlink.MAV_RESULT_DENIED, None  # only single shots
+        return mavlink.MAV_RESULT_ACCEPTED, self._image_captured
 
     def _start_landing(self) -> None:
         self.target_ned = [self.ned[0], self.ned[1], 0.0]

@@ -591,19 +591,36 @@ class MavlinkLink:
         if mtype == "HEARTBEAT":
             if not self._is_vehicle_heartbeat(msg):
                 return
-            self.target_component = msg.get_srcComponent()
-            self._update(state=self._state_from_heartbeat(msg))
-            came_up = not self._link_up
-            self._set_link_up(True)
-            if came_up:
-                logger.info("vehicle %d heard on %s: link up", self.target_system, self.spec.device)
-                if self.stream_rate_hz > 0:
-                    try:  # on every link-up: a vehicle that rebooted has forgotten the rates
-                        self.request_streams()
-                    except LinkError as exc:
-                        logger.warning("stream request failed: %s", exc)
-            self._heartbeat_event.set()
-        elif mtype == "GLOBAL_POSITION_INT":
+            self._on_vehicle_heartbeat(msg)
+        else:
+            self._update_telemetry(mtype, msg)
+        with self._state_lock:
+            waiters = list(self._waiters)
+        for waiter in waiters:
+            try:
+                waiter.offer(msg)
+            except Exception as exc:  # a faulty predicate only fails its own wait
+                logger.warning("waiter for %s failed on %s: %s", sorted(waiter.msg_types), mtype, exc)
+                self.forget(waiter)
+
+    def _on_vehicle_heartbeat(self, msg: Any) -> None:
+        """The vehicle's state from its heartbeat; on link-up, its stream rates requested again."""
+        self.target_component = msg.get_srcComponent()
+        self._update(state=self._state_from_heartbeat(msg))
+        came_up = not self._link_up
+        self._set_link_up(True)
+        if came_up:
+            logger.info("vehicle %d heard on %s: link up", self.target_system, self.spec.device)
+            if self.stream_rate_hz > 0:
+                try:  # on every link-up: a vehicle that rebooted has forgotten the rates
+                    self.request_streams()
+                except LinkError as exc:
+                    logger.warning("stream request failed: %s", exc)
+        self._heartbeat_event.set()
+
+    def _update_telemetry(self, mtype: str, msg: Any) -> None:
+        """The telemetry snapshot updated from one of the vehicle's messages (others are ignored here)."""
+        if mtype == "GLOBAL_POSITION_INT":
             self._update(position=tm.global_position_from_msg(msg))
         elif mtype == "ATTITUDE":
             self._update(attitude=tm.attitude_from_msg(msg))
@@ -613,14 +630,6 @@ class MavlinkLink:
             self._update(rangefinder_m=msg.current_distance * 1e-2, rangefinder_stamp=time.time())
         elif mtype == "RANGEFINDER":
             self._update(rangefinder_m=float(msg.distance), rangefinder_stamp=time.time())
-        with self._state_lock:
-            waiters = list(self._waiters)
-        for waiter in waiters:
-            try:
-                waiter.offer(msg)
-            except Exception as exc:  # a faulty predicate only fails its own wait
-                logger.warning("waiter for %s failed on %s: %s", sorted(waiter.msg_types), mtype, exc)
-                self.forget(waiter)
 
     def _state_from_heartbeat(self, msg: Any) -> tm.VehicleState:
         return tm.VehicleState(

@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import Dict, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
@@ -165,7 +165,7 @@ def free_space(
         FileNotFoundError / CheckpointError: the checkpoint is missing or does not fit.
         ValueError: the image is not BGR uint8 H x W x 3.
     """
-    kwargs = {
+    kwargs: Dict[str, Any] = {
         "tile": tile, "overlap": overlap, "margin": margin, "fast": fast, "precision": precision,
         "threshold": threshold,
     }

@@ -196,13 +196,7 @@ def train(cfg: TrainConfig) -> List[Dict[str, Any]]:
     best: Optional[float] = None
     start = 0
     if cfg.resume and os.path.isfile(last_path):
-        ck = load_checkpoint(last_path, map_location=str(device))
-        model.load_state_dict(ck["model_state"])
-        optim.load_state_dict(ck["optimizer_state"])
-        sched.load_state_dict(ck["scheduler_state"])
-        history, best, start = list(ck.get("history", [])), ck.get("best_value"), int(ck["epoch"])
-        torch.set_rng_state(ck["torch_rng"].cpu())
-        print(f"train_unet: resumed from {last_path} after epoch {start}")
+        history, best, start = _resume(last_path, device, model, optim, sched)
     gen = torch.Generator().manual_seed(cfg.seed)
     val_loader = DataLoader(val_ds, batch_size=cfg.batch_size, num_workers=cfg.workers, collate_fn=collate_pairs)
     try:
@@ -217,29 +211,10 @@ def train(cfg: TrainConfig) -> List[Dict[str, Any]]:
             train_ds, batch_size=cfg.batch_size, shuffle=True, num_workers=cfg.workers,
             collate_fn=collate_pairs, generator=gen, drop_last=len(train_ds) > cfg.batch_size,
         )
-        model.train()
-        conf, loss_sum, n = Confusion(), 0.0, 0
         it = loader
         if tqdm is not None and cfg.progress:
             it = tqdm(loader, desc=f"epoch {epoch + 1}/{cfg.epochs}", leave=False)
-        for step, (images, masks) in enumerate(it):
-            if cfg.max_steps and step >= cfg.max_steps:
-                break
-            images, masks = images.to(device), masks.to(device)
-            logits = model(images)
-            loss = loss_fn(logits, masks)
-            optim.zero_grad(set_to_none=True)
-            loss.backward()
-            optim.step()
-            loss_sum += loss.item() * images.shape[0]
-            n += images.shape[0]
-            with torch.no_grad():
-                pred = (logits > 0).cpu().numpy()[:, 0]
-                truth = masks.cpu().numpy()[:, 0] > 0.5
-                for p, t in zip(pred, truth):
-                    conf = conf + confusion(p, t)
-            if hasattr(it, "set_postfix"):
-                it.set_postfix(loss=f"{loss_sum / n:.4f}", iou=f"{conf.iou:.3f}")
+        conf, loss_sum, n = _train_epoch(model, it, optim, loss_fn, device, cfg.max_steps)
         val = evaluate(model, val_loader, device, loss_fn)
         sched.step(val["loss"])
         row = {
@@ -261,13 +236,56 @@ def train(cfg: TrainConfig) -> List[Dict[str, Any]]:
         if improved:
             save_checkpoint(best_path, model, **state)
         _write_logs(history, cfg.out, cfg.plots)
-        print(
-            f"epoch {epoch + 1}/{cfg.epochs}: train loss {row['train_loss']:.4f} iou {row['train_iou']:.3f} | "
-            f"val loss {val['loss']:.4f} iou {val['iou']:.3f} dice {val['dice']:.3f} "
-            f"breakeven {val['breakeven']:.3f}{' *' if improved else ''} ({row['seconds']:.1f} s)",
-            flush=True,
-        )
+        _print_epoch(epoch, cfg.epochs, row, val, improved)
     return history
+
+
+def _resume(last_path: str, device: Any, model: UNet, optim: Any,
+            sched: Any) -> Tuple[List[Dict[str, Any]], Optional[float], int]:
+    """Model, optimiser, scheduler and torch RNG from ``last_path``: (history, best value, epochs done)."""
+    ck = load_checkpoint(last_path, map_location=str(device))
+    model.load_state_dict(ck["model_state"])
+    optim.load_state_dict(ck["optimizer_state"])
+    sched.load_state_dict(ck["scheduler_state"])
+    history, best, start = list(ck.get("history", [])), ck.get("best_value"), int(ck["epoch"])
+    torch.set_rng_state(ck["torch_rng"].cpu())
+    print(f"train_unet: resumed from {last_path} after epoch {start}")
+    return history, best, start
+
+
+def _train_epoch(model: UNet, batches: Iterable[Any], optim: Any, loss_fn: Any, device: Any,
+                 max_steps: int) -> Tuple[Confusion, float, int]:
+    """One pass over ``batches`` (at most ``max_steps`` when set): (training confusion, loss sum, samples)."""
+    model.train()
+    conf, loss_sum, n = Confusion(), 0.0, 0
+    for step, (images, masks) in enumerate(batches):
+        if max_steps and step >= max_steps:
+            break
+        images, masks = images.to(device), masks.to(device)
+        logits = model(images)
+        loss = loss_fn(logits, masks)
+        optim.zero_grad(set_to_none=True)
+        loss.backward()
+        optim.step()
+        loss_sum += loss.item() * images.shape[0]
+        n += images.shape[0]
+        with torch.no_grad():
+            pred = (logits > 0).cpu().numpy()[:, 0]
+            truth = masks.cpu().numpy()[:, 0] > 0.5
+            for p, t in zip(pred, truth):
+                conf = conf + confusion(p, t)
+        if hasattr(batches, "set_postfix"):
+            batches.set_postfix(loss=f"{loss_sum / n:.4f}", iou=f"{conf.iou:.3f}")
+    return conf, loss_sum, n
+
+
+def _print_epoch(epoch: int, epochs: int, row: Dict[str, Any], val: Dict[str, float], improved: bool) -> None:
+    print(
+        f"epoch {epoch + 1}/{epochs}: train loss {row['train_loss']:.4f} iou {row['train_iou']:.3f} | "
+        f"val loss {val['loss']:.4f} iou {val['iou']:.3f} dice {val['dice']:.3f} "
+        f"breakeven {val['breakeven']:.3f}{' *' if improved else ''} ({row['seconds']:.1f} s)",
+        flush=True,
+    )
 
 
 def evaluate_tiles(

@@ -67,7 +67,23 @@ def test_every_combination(tmp_path, config_dir: str, nav: str, sim: str) -> Non
     assert os.path.samefile(ms.args, ROOM)
     assert param(cfg, "/map_server/frame_id") == "map"
 
-    # The simulator: one node for every robot, or none for real robots.
+    _check_simulator(cfg, nodes, sim)
+    assert param(cfg, "/use_sim_time") is (sim != "none")
+    assert "/rviz" not in nodes
+
+    for i in range(2):
+        _check_robot(cfg, nodes, f"turtle_{i}", real, sim)
+        _check_move_base(cfg, nodes, f"turtle_{i}", real, sim)
+
+    assert not any(k.endswith("/tf_prefix") for k in cfg.params)
+    # Every frame parameter is a tf2 frame: no leading slash.
+    for key, p in cfg.params.items():
+        if key.endswith(("_frame", "_frame_id")) and isinstance(p.value, str):
+            assert not p.value.startswith("/"), f"{key} = {p.value!r} has a leading slash"
+
+
+def _check_simulator(cfg, nodes, sim: str) -> None:
+    """The simulator: one node for every robot, or none for real robots."""
     sims = {k: n for k, n in nodes.items() if k in ("/simulator", "/stageros")}
     if sim == "lite":
         assert list(sims) == ["/simulator"] and sims["/simulator"].package == "nimblenav"
@@ -83,61 +99,57 @@ def test_every_combination(tmp_path, config_dir: str, nav: str, sim: str) -> Non
         assert 'name "turtle_0"' in text and 'name "turtle_1"' in text
     else:
         assert sims == {}
-    assert param(cfg, "/use_sim_time") is (sim != "none")
-    assert "/rviz" not in nodes
 
-    for i in range(2):
-        ns = f"turtle_{i}"
-        # robot_state_publisher with the prefixed URDF; no tf_prefix anywhere (it would double).
-        rsp = nodes[f"/{ns}/robot_state_publisher"]
-        assert (rsp.package, rsp.type) == ("robot_state_publisher", "robot_state_publisher")
-        names = urdf_names(param(cfg, f"/{ns}/robot_description"))
-        assert names and all(n.startswith(ns + "/") for n in names)
-        assert f"{ns}/base_scan" in names and f"{ns}/base_link" in names
-        assert (f"{ns}/base_footprint" in names) is (sim != "stage")  # stage publishes it itself
 
-        fl = nodes[f"/{ns}/fake_localization"]
-        assert (fl.package, fl.type) == (("fake_localization" if real else "nimblenav"), "fake_localization")
-        assert param(cfg, f"/{ns}/fake_localization/odom_frame_id") == f"{ns}/odom"
-        assert param(cfg, f"/{ns}/fake_localization/base_frame_id") == f"{ns}/base_footprint"
-        assert param(cfg, f"/{ns}/fake_localization/global_frame_id") == "map"
-        expected_gt = [["base_pose_ground_truth", "odom"]] if sim == "none" else []
-        assert fl.remap_args == expected_gt
+def _check_robot(cfg, nodes, ns: str, real: bool, sim: str) -> None:
+    """One robot's description and localisation."""
+    # robot_state_publisher with the prefixed URDF; no tf_prefix anywhere (it would double).
+    rsp = nodes[f"/{ns}/robot_state_publisher"]
+    assert (rsp.package, rsp.type) == ("robot_state_publisher", "robot_state_publisher")
+    names = urdf_names(param(cfg, f"/{ns}/robot_description"))
+    assert names and all(n.startswith(ns + "/") for n in names)
+    assert f"{ns}/base_scan" in names and f"{ns}/base_link" in names
+    assert (f"{ns}/base_footprint" in names) is (sim != "stage")  # stage publishes it itself
 
-        mb = nodes[f"/{ns}/move_base_node"]
-        assert (mb.package, mb.type) == (("move_base" if real else "nimblenav"), "move_base")
-        assert ["map", "/map"] in mb.remap_args
-        assert not any(src in ("cmd_vel", "odom") for src, _ in mb.remap_args)  # stay ns-relative
-        base = f"/{ns}/move_base_node/"
-        assert param(cfg, base + "global_costmap/global_frame") == "map"
-        assert param(cfg, base + "global_costmap/robot_base_frame") == f"{ns}/base_footprint"
-        assert param(cfg, base + "local_costmap/global_frame") == f"{ns}/odom"
-        assert param(cfg, base + "local_costmap/robot_base_frame") == f"{ns}/base_footprint"
-        scan_frame = f"{ns}/base_laser_link" if sim == "stage" else f"{ns}/base_scan"
-        scan_topic = "scan"  # under stage, scan_frame_fix relays base_scan to scan
-        relay = nodes.get(f"/{ns}/scan_frame_fix")
-        assert (relay is not None) is (sim == "stage")
-        for costmap in ("global_costmap", "local_costmap"):
-            # pre-Hydro observation source "scan" (config/costmap_common_params.yaml)
-            assert param(cfg, f"{base}{costmap}/scan/sensor_frame") == scan_frame
-            assert param(cfg, f"{base}{costmap}/scan/topic") == scan_topic
-            assert param(cfg, f"{base}{costmap}/scan/data_type") == "LaserScan"
-        # Both stacks read the same YAML files, under the node's private namespace, where the real
-        # move_base, navfn and TrajectoryPlannerROS look for them.
-        assert param(cfg, base + "base_global_planner") == "navfn/NavfnROS"
-        assert param(cfg, base + "base_local_planner") == "base_local_planner/TrajectoryPlannerROS"
-        assert param(cfg, base + "TrajectoryPlannerROS/holonomic_robot") is False
-        assert param(cfg, base + "NavfnROS/allow_unknown") is True
-        for costmap in ("global_costmap", "local_costmap"):
-            assert len(param(cfg, f"{base}{costmap}/footprint")) == 4
-            assert param(cfg, f"{base}{costmap}/observation_sources") == "scan"
-        assert param(cfg, base + "local_costmap/rolling_window") is True
+    fl = nodes[f"/{ns}/fake_localization"]
+    assert (fl.package, fl.type) == (("fake_localization" if real else "nimblenav"), "fake_localization")
+    assert param(cfg, f"/{ns}/fake_localization/odom_frame_id") == f"{ns}/odom"
+    assert param(cfg, f"/{ns}/fake_localization/base_frame_id") == f"{ns}/base_footprint"
+    assert param(cfg, f"/{ns}/fake_localization/global_frame_id") == "map"
+    expected_gt = [["base_pose_ground_truth", "odom"]] if sim == "none" else []
+    assert fl.remap_args == expected_gt
 
-    assert not any(k.endswith("/tf_prefix") for k in cfg.params)
-    # Every frame parameter is a tf2 frame: no leading slash.
-    for key, p in cfg.params.items():
-        if key.endswith(("_frame", "_frame_id")) and isinstance(p.value, str):
-            assert not p.value.startswith("/"), f"{key} = {p.value!r} has a leading slash"
+
+def _check_move_base(cfg, nodes, ns: str, real: bool, sim: str) -> None:
+    """One robot's move_base: the frames, the scan source and the shared YAML files."""
+    mb = nodes[f"/{ns}/move_base_node"]
+    assert (mb.package, mb.type) == (("move_base" if real else "nimblenav"), "move_base")
+    assert ["map", "/map"] in mb.remap_args
+    assert not any(src in ("cmd_vel", "odom") for src, _ in mb.remap_args)  # stay ns-relative
+    base = f"/{ns}/move_base_node/"
+    assert param(cfg, base + "global_costmap/global_frame") == "map"
+    assert param(cfg, base + "global_costmap/robot_base_frame") == f"{ns}/base_footprint"
+    assert param(cfg, base + "local_costmap/global_frame") == f"{ns}/odom"
+    assert param(cfg, base + "local_costmap/robot_base_frame") == f"{ns}/base_footprint"
+    scan_frame = f"{ns}/base_laser_link" if sim == "stage" else f"{ns}/base_scan"
+    scan_topic = "scan"  # under stage, scan_frame_fix relays base_scan to scan
+    relay = nodes.get(f"/{ns}/scan_frame_fix")
+    assert (relay is not None) is (sim == "stage")
+    for costmap in ("global_costmap", "local_costmap"):
+        # pre-Hydro observation source "scan" (config/costmap_common_params.yaml)
+        assert param(cfg, f"{base}{costmap}/scan/sensor_frame") == scan_frame
+        assert param(cfg, f"{base}{costmap}/scan/topic") == scan_topic
+        assert param(cfg, f"{base}{costmap}/scan/data_type") == "LaserScan"
+    # Both stacks read the same YAML files, under the node's private namespace, where the real
+    # move_base, navfn and TrajectoryPlannerROS look for them.
+    assert param(cfg, base + "base_global_planner") == "navfn/NavfnROS"
+    assert param(cfg, base + "base_local_planner") == "base_local_planner/TrajectoryPlannerROS"
+    assert param(cfg, base + "TrajectoryPlannerROS/holonomic_robot") is False
+    assert param(cfg, base + "NavfnROS/allow_unknown") is True
+    for costmap in ("global_costmap", "local_costmap"):
+        assert len(param(cfg, f"{base}{costmap}/footprint")) == 4
+        assert param(cfg, f"{base}{costmap}/observation_sources") == "scan"
+    assert param(cfg, base + "local_costmap/rolling_window") is True
 
 
 def test_rviz_and_nav_auto(tmp_path, config_dir: str) -> None:
