@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from nimblenav.sim.grid import GridMap
 from nimblenav.fleet import Robot
+from nimblenav.sim.grid import GridMap
 from nimblenav.sim.world import DiffDriveLimits, World
 
 RES = 0.05
