@@ -8,6 +8,8 @@
     roslaunch nimblenav multi_turtle.launch num_robots:=4 nav:=ros sim:=lite
     roslaunch nimblenav multi_turtle.launch robots:=$(rospack find nimblenav)/config/robots/two.yaml
     roslaunch nimblenav multi_turtle.launch image:=overhead.png    # map generated first
+    roslaunch nimblenav multi_turtle.launch uav:=udpin:0.0.0.0:14550 robots:=fleet.yaml sim:=none
+                                                   # live map from the drone's captures (include/uav.launch)
     roslaunch nimblenav multi_turtle.launch image:=overhead.png map_rule:=paper sigma_rule:=paper
 
   roslaunch XML cannot loop over robots, so while this file loads it runs expand_fleet
@@ -20,6 +22,8 @@
   <arg name="robots" default="" doc="robots YAML: names, initial poses, optional machine (address, user, env_loader)"/>
   <arg name="map" default="$(find nimblenav)/maps/test/room.yaml" doc="map_server YAML shared by every robot"/>
   <arg name="image" default="" doc="overhead image: if set, the map is generated from it first (overrides map:=)"/>
+  <arg name="uav" default="" doc="vehicle connection string: if set, the map is live, made from each capture of the UAV (include/uav.launch; needs robots:=)"/>
+  <arg name="uav_simulate" default="false" doc="with uav:=udpin:127.0.0.1:PORT, fly the fake vehicle and a simulated camera (no drone)"/>
   <arg name="method" default="controlled" doc="segmentation for image:=, controlled | unet"/>
   <arg name="map_rule" default="refined" doc="controlled map for image:=, refined | paper (the paper's literal Otsu map)"/>
   <arg name="sigma_rule" default="opencv" doc="blur sigma for image:=, opencv (8.6, what the paper's code ran) | paper (its printed formula, 7.8)"/>
@@ -46,9 +50,25 @@
   <!-- 2. The fleet, expanded now into $(arg _fleet) (one file per launch: $(anon) keeps
        concurrent launches apart; files older than a day are pruned). -->
   <arg name="_fleet" value="$(arg out_dir)/$(anon fleet).launch"/>
+  <arg name="_live_map" value="$(eval uav != '')"/>
   <param name="/nimblenav/fleet"
-         command="$(find nimblenav)/scripts/expand_fleet --out '$(arg _fleet)' --robots '$(arg robots)' --num-robots $(arg num_robots) --map '$(arg _map)' --nav $(arg nav) --sim $(arg sim) --rviz $(arg rviz) --stage-gui $(arg stage_gui) --config-dir '$(arg config_dir)' --check-installed $(arg check_installed)"/>
+         command="$(find nimblenav)/scripts/expand_fleet --out '$(arg _fleet)' --robots '$(arg robots)' --num-robots $(arg num_robots) --map '$(arg _map)' --nav $(arg nav) --sim $(arg sim) --rviz $(arg rviz) --stage-gui $(arg stage_gui) --config-dir '$(arg config_dir)' --check-installed $(arg check_installed) --live-map $(arg _live_map)"/>
 
-  <!-- 3. Map server, simulator, one robot.launch per robot, rviz. -->
+  <!-- 3. With uav:=, the UAV's bridge, the live map and the robots' poses from the picture. -->
+  <include if="$(eval uav != '')" file="$(find nimblenav)/launch/include/uav.launch">
+    <arg name="uav" value="$(arg uav)"/>
+    <arg name="robots" value="$(arg robots)"/>
+    <arg name="method" value="$(arg method)"/>
+    <arg name="map_rule" value="$(arg map_rule)"/>
+    <arg name="sigma_rule" value="$(arg sigma_rule)"/>
+    <arg name="out_dir" value="$(arg out_dir)"/>
+    <arg name="simulate" value="$(arg uav_simulate)"/>
+    <!-- the simulated camera: 1280 x 960 px, f = 1100 px, flown to 8.5 m (the whole arena in view) -->
+    <arg name="focal_px" value="$(eval 1100.0 if uav_simulate else 0.0)"/>
+    <arg name="image_width" value="$(eval 1280 if uav_simulate else 3280)"/>
+    <arg name="image_height" value="$(eval 960 if uav_simulate else 2464)"/>
+    <arg name="takeoff_altitude" value="$(eval 8.5 if uav_simulate else 20.0)"/>
+  </include>
+  <!-- 4. Map server (unless the map is live), simulator, one robot.launch per robot, rviz. -->
   <include file="$(arg _fleet)"/>
 </launch>

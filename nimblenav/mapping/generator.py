@@ -158,6 +158,9 @@ class GeneratorConfig:
         free_fraction: share of a cell that must be free for the cell to be free (0.9: thin
             walls survive the resampling; see ``scale.scale_mask``).
         clear_robot: mark the robot's rectangle free when the scale came from it.
+        clear_markers: mark every robot marker seen in the picture free
+            (:func:`nimblenav.mapping.robot_markers.detect_robot_markers`): on the UAV's picture of
+            a fleet the markers are the robots themselves, which must start on free cells.
         fast: ask the controlled pipeline for its fast path.
         image_format: ``"pgm"`` (map_saver's) or ``"png"``.
         work_px_per_cell: segment at a working resolution of at least this many pixels per map
@@ -183,6 +186,7 @@ class GeneratorConfig:
     origin: OriginSpec = "centre"
     free_fraction: float = DEFAULT_FREE_FRACTION
     clear_robot: bool = True
+    clear_markers: bool = False
     fast: bool = False
     image_format: str = "pgm"
     work_px_per_cell: float = DEFAULT_WORK_PX_PER_CELL
@@ -429,6 +433,8 @@ def generate_map(
         mask = mask.copy()
         # In working pixels, rounded outwards: every pixel the robot touches is floor.
         mask[roi.y // f:-(-(roi.y + roi.height) // f), roi.x // f:-(-(roi.x + roi.width) // f)] = True
+    if config.clear_markers:
+        mask = clear_marker_bodies(mask, full, f)
     scaled = scale_mask(mask, estimate.m_per_px * f, resolution=config.resolution,
                         canvas_cells=config.canvas_cells, fit=config.fit, yaw=config.yaw,
                         origin=config.origin, free_fraction=config.free_fraction)
@@ -456,6 +462,23 @@ def generate_map(
         LOG.info("debug images: %s", ", ".join(result.debug_paths))
     timings["total"] = sum(timings.values())
     return result
+
+
+def clear_marker_bodies(mask: np.ndarray, frame: np.ndarray, f: int = 1, grow: float = 1.25) -> np.ndarray:
+    """``mask`` (at 1/``f`` of ``frame``) with every robot marker of ``frame`` marked free, each
+    body's rotated rectangle grown by ``grow`` so its dark outline goes too."""
+    from nimblenav.mapping.robot_markers import detect_robot_markers  # it builds on this module
+
+    found = detect_robot_markers(frame)
+    if not found:
+        return mask
+    out: np.ndarray = mask.astype(np.uint8)
+    for m in found:
+        box = cv2.boxPoints(((m.u / f, m.v / f), (m.length_px * grow / f, m.width_px * grow / f),
+                             -math.degrees(m.axis)))
+        cv2.fillConvexPoly(out, np.round(box).astype(np.int32), 1)
+    LOG.info("cleared %d robot marker(s) from the map", len(found))
+    return out.astype(bool)
 
 
 def provenance(config: GeneratorConfig, estimate: ScaleEstimate, work_scale: int = 1,

@@ -452,11 +452,13 @@ def match_markers(markers: Sequence[MarkerPose], robots: Sequence[Robot], rule: 
         cost = distance
     else:
         hues = robot_hues(robots, cues.min_saturation, hue_tolerance_deg)
+        marker_hues: List[float] = []
         for i, m in enumerate(markers):
             if m.detection.hue_deg is None:
                 raise MarkerMatchError(f"marker #{i} at {m.describe()} carries no colour (grey or plain top plate): "
                                        "the colour rule needs a coloured plate on every robot; use match 'nearest'")
-        hue_error = np.array([[hue_distance(h, float(m.detection.hue_deg)) for m in markers] for h in hues])
+            marker_hues.append(float(m.detection.hue_deg))
+        hue_error = np.array([[hue_distance(h, mh) for mh in marker_hues] for h in hues])
         cost = hue_error
     rows, cols = linear_sum_assignment(cost)
     out = []

@@ -26,6 +26,8 @@ ROS Parameters (private):
     ~origin (str or [x, y], "centre"): centre | lower-left | [x, y] of the lower-left corner.
     ~free_fraction (float, 0.9): share of a cell that must be free for it to be free.
     ~clear_robot (bool, true): mark the robot's rectangle free when the scale came from it.
+    ~clear_markers (bool, false): mark every robot marker in the picture free (a fleet seen from
+        the UAV: the robots must start on free cells).
     ~image_format (str, "pgm"): pgm | png.
     ~output (str, ""): output path without extension; empty = publish only, write no files.
     ~debug_dir (str, ""): also write debug PNGs there.
@@ -102,6 +104,7 @@ from nimblenav.mapping.generator import (
 from nimblenav.mapping.map_files import OccupancyMap
 from nimblenav.ros.map_server import MapServer
 from nimblenav.ros.msg_conv import image_from_compressed_msg, image_from_msg, occupancy_map_to_msg
+from nimblenav.validators import as_bool
 
 #: What :meth:`MapGeneratorNode._capture_scale` returns for a frame it refused.
 _REFUSED = "refused"
@@ -145,6 +148,7 @@ def load_config() -> NodeConfig:
         origin=_origin_param(p("~origin", "centre")),
         free_fraction=float(p("~free_fraction", 0.9)),
         clear_robot=bool(p("~clear_robot", True)),
+        clear_markers=as_bool(p("~clear_markers", False), "~clear_markers"),
         fast=bool(p("~fast", False)),
         image_format=str(p("~image_format", "pgm")),
         work_px_per_cell=float(p("~work_px_per_cell", DEFAULT_WORK_PX_PER_CELL)),

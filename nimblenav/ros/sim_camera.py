@@ -9,8 +9,11 @@ its metres per pixel.
 ROS Parameters (private):
     ~scene_image (str, ""): a top-down BGR image file (north up); "" = a generated arena scene.
     ~scene_m_per_px (float, 0): its metres per pixel (required with ~scene_image).
-    ~scene_seed (int, 0), ~arena_size_m (float, 4.0), ~maze_cells (int, 5), ~robots (int, 0):
-        the generated scene's seed, arena side, maze and number of painted robot markers.
+    ~scene_seed (int, 0), ~arena_size_m (float, 4.0), ~maze_cells (int, 5): the generated scene.
+    ~robots (list or {robots: list}, none): robots (``nimblenav.fleet.parse_robots``'s format) whose
+        markers are painted at their poses, in their fleet colours with a nose dot: with the
+        scene's centre at the map origin and the camera nose north, the map frame is the scene's
+        ENU frame, so these poses are where the simulated robots really are.
     ~scene_origin ([east, north], [0, 0]): where the scene's centre lies in the vehicle's local
         ENU frame (m).
     ~focal_px (float, 1100.0), ~image_width (int, 1280), ~image_height (int, 960): the camera; give
@@ -38,6 +41,8 @@ from geometry_msgs.msg import PointStamped, PoseStamped
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header
 
+from nimblenav.fleet import Robot, parse_robots
+from nimblenav.fleet.robot import robot_rgb
 from nimblenav.ros.msg_conv import image_to_msg, quaternion_to_yaw
 from nimblenav.uav.capture import CameraModel
 from nimblenav.uav.sim_camera import GroundScene, render
@@ -56,7 +61,7 @@ class SimCameraConfig:
     scene_seed: int = 0
     arena_size_m: float = 4.0
     maze_cells: int = 5
-    robots: int = 0
+    robots: Tuple[Robot, ...] = ()
     scene_origin: Tuple[float, float] = (0.0, 0.0)
     focal_px: float = 1100.0
     image_width: int = 1280
@@ -79,7 +84,7 @@ def load_config() -> SimCameraConfig:
         scene_seed=as_int(p("~scene_seed", d.scene_seed), "~scene_seed"),
         arena_size_m=as_float(p("~arena_size_m", d.arena_size_m), "~arena_size_m", minimum=1.0),
         maze_cells=as_int(p("~maze_cells", d.maze_cells), "~maze_cells", minimum=1),
-        robots=as_int(p("~robots", d.robots), "~robots", minimum=0),
+        robots=tuple(parse_robots(p("~robots"), "~robots")) if rospy.has_param("~robots") else (),
         scene_origin=(as_float(origin[0], "~scene_origin east"), as_float(origin[1], "~scene_origin north")),
         focal_px=as_float(p("~focal_px", d.focal_px), "~focal_px", minimum=0.0, exclusive_minimum=True),
         image_width=as_int(p("~image_width", d.image_width), "~image_width", minimum=16),
@@ -101,10 +106,18 @@ def load_scene(cfg: SimCameraConfig) -> GroundScene:
         if not cfg.scene_m_per_px > 0:
             raise ValueError("~scene_m_per_px must be > 0 with ~scene_image (the file's metres per pixel)")
         return GroundScene(image, cfg.scene_m_per_px, cfg.scene_origin)
-    from nimblenav.scenes.arena import make_arena_scene
+    from nimblenav.scenes.arena import RobotMarkerSpec, make_arena_scene
 
-    scene = make_arena_scene(seed=cfg.scene_seed, shadow=True, marker=True, arena_size_m=cfg.arena_size_m,
-                             maze_cells=cfg.maze_cells, robots=cfg.robots or None)
+    # the arena's scale first (the same seed and size give the same frame), then the markers at it
+    plain = make_arena_scene(seed=cfg.scene_seed, shadow=True, marker=True, arena_size_m=cfg.arena_size_m,
+                             maze_cells=cfg.maze_cells)
+    if not cfg.robots:
+        return GroundScene(plain.image, plain.metres_per_pixel, cfg.scene_origin)
+    mpp, (h, w) = plain.metres_per_pixel, plain.image.shape[:2]
+    specs = [RobotMarkerSpec(pose=(w / 2 + (r.x - cfg.scene_origin[0]) / mpp, h / 2 - (r.y - cfg.scene_origin[1]) / mpp,
+                                   r.yaw), colour=robot_rgb(i), nose=True) for i, r in enumerate(cfg.robots)]
+    scene = make_arena_scene(seed=cfg.scene_seed, shadow=True, arena_size_m=cfg.arena_size_m,
+                             maze_cells=cfg.maze_cells, robots=specs)
     return GroundScene(scene.image, scene.metres_per_pixel, cfg.scene_origin)
 
 

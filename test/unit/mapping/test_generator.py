@@ -250,3 +250,20 @@ def test_roi_point_is_in_frame_pixels_when_the_frame_is_reduced(shadowed, monkey
 def test_injected_segmenter_records_no_controlled_choices(scene) -> None:
     result = generate_map(scene.image, GeneratorConfig(scale="mpp:0.0075"), segmenter=_truth(scene))
     assert result.provenance["method"] == "injected" and "map_rule" not in result.provenance
+
+
+def test_clear_markers_puts_every_robot_of_the_picture_on_free_cells():
+    # three robots, turned every which way: the scale is given (a capture's GSD), not found
+    scene = make_arena_scene(seed=3, robots=3)
+    config = GeneratorConfig(scale=f"mpp:{scene.metres_per_pixel}", fit="grow", clear_markers=True)
+    cleared = generate_map(scene.image, config).occupancy()
+    plain = generate_map(scene.image, GeneratorConfig(scale=f"mpp:{scene.metres_per_pixel}", fit="grow"))
+    kept = plain.occupancy()
+    to_map = plain.scaled.image_to_canvas
+    blocked = 0
+    for robot in scene.robots:
+        col, row = (to_map @ np.array([robot.u, robot.v, 1.0]))[:2]
+        cell = cleared.data[cleared.height - 1 - int(row), int(col)]  # canvas rows run top-down
+        assert cell == 0, (robot.u, robot.v)
+        blocked += int(kept.data[kept.height - 1 - int(row), int(col)] != 0)
+    assert blocked >= 1  # without clearing, robot bodies are obstacles in the map
