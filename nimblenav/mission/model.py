@@ -242,6 +242,55 @@ def _policy(data: Mapping, problems: List[str]) -> Dict[str, Any]:
     return out
 
 
+def _waypoint_goals(data: Mapping, known_agents: List[str], problems: List[str]) -> List[GoalSpec]:
+    """The goals of the per-agent ``waypoints`` lists, in file order; bad entries go to ``problems``."""
+    goals: List[GoalSpec] = []
+    waypoints = data.get("waypoints") or {}
+    if not isinstance(waypoints, Mapping):
+        problems.append(f"waypoints: expected a mapping agent -> list of goals, got {waypoints!r}")
+        waypoints = {}
+    for agent, entries in waypoints.items():
+        agent_name = str(agent).strip("/")
+        if agent_name not in known_agents:
+            problems.append(f"waypoints.{agent}: unknown agent {agent!r}; known agents: {known_agents}")
+            continue
+        if not isinstance(entries, (list, tuple)):
+            problems.append(f"waypoints.{agent}: expected a list of goals, got {entries!r}")
+            continue
+        for i, entry in enumerate(entries):
+            goal = _goal(entry, f"waypoints.{agent}[{i}]", agent_name, i, f"{agent_name}/{i}", problems)
+            if goal is not None:
+                goals.append(goal)
+    return goals
+
+
+def _pool_goals(data: Mapping, problems: List[str]) -> List[GoalSpec]:
+    """The goals of the shared ``pool``, in file order; bad entries go to ``problems``."""
+    goals: List[GoalSpec] = []
+    pool = data.get("pool") or []
+    if not isinstance(pool, (list, tuple)):
+        problems.append(f"pool: expected a list of goals, got {pool!r}")
+        pool = []
+    for i, entry in enumerate(pool):
+        goal = _goal(entry, f"pool[{i}]", None, i, f"pool/{i}", problems)
+        if goal is not None:
+            goals.append(goal)
+    return goals
+
+
+def _check_goals(goals: Sequence[GoalSpec], map_check: Optional[MapCheck], problems: List[str]) -> None:
+    """Record duplicate ids and goals the map check refuses, goal by goal in order."""
+    seen: Dict[str, str] = {}
+    for goal in goals:
+        if goal.goal_id in seen:
+            problems.append(f"{goal.entry}: id {goal.goal_id!r} is already used by {seen[goal.goal_id]}")
+        seen.setdefault(goal.goal_id, goal.entry)
+        if map_check is not None:
+            reason = map_check(goal.x, goal.y)
+            if reason:
+                problems.append(f"{goal.entry} (id {goal.goal_id!r}): {reason}")
+
+
 def parse_mission(data: Any, agents: Optional[Sequence[str]] = None,
                   map_check: Optional[MapCheck] = None, source: str = "mission") -> Mission:
     """Validate a mission structure and return it; raise :class:`MissionError` naming every problem.
@@ -261,44 +310,10 @@ def parse_mission(data: Any, agents: Optional[Sequence[str]] = None,
         problems.append(f"mission: unknown key(s) {', '.join(unknown)}; allowed: {', '.join(sorted(_TOP_KEYS))}")
     known_agents = _agents(data, agents, problems)
     policy = _policy(data, problems)
-    goals: List[GoalSpec] = []
-
-    waypoints = data.get("waypoints") or {}
-    if not isinstance(waypoints, Mapping):
-        problems.append(f"waypoints: expected a mapping agent -> list of goals, got {waypoints!r}")
-        waypoints = {}
-    for agent, entries in waypoints.items():
-        agent_name = str(agent).strip("/")
-        if agent_name not in known_agents:
-            problems.append(f"waypoints.{agent}: unknown agent {agent!r}; known agents: {known_agents}")
-            continue
-        if not isinstance(entries, (list, tuple)):
-            problems.append(f"waypoints.{agent}: expected a list of goals, got {entries!r}")
-            continue
-        for i, entry in enumerate(entries):
-            goal = _goal(entry, f"waypoints.{agent}[{i}]", agent_name, i, f"{agent_name}/{i}", problems)
-            if goal is not None:
-                goals.append(goal)
-    pool = data.get("pool") or []
-    if not isinstance(pool, (list, tuple)):
-        problems.append(f"pool: expected a list of goals, got {pool!r}")
-        pool = []
-    for i, entry in enumerate(pool):
-        goal = _goal(entry, f"pool[{i}]", None, i, f"pool/{i}", problems)
-        if goal is not None:
-            goals.append(goal)
-
+    goals = _waypoint_goals(data, known_agents, problems) + _pool_goals(data, problems)
     if not goals and not problems:
         problems.append("mission: no goals (give waypoints and/or pool)")
-    seen: Dict[str, str] = {}
-    for goal in goals:
-        if goal.goal_id in seen:
-            problems.append(f"{goal.entry}: id {goal.goal_id!r} is already used by {seen[goal.goal_id]}")
-        seen.setdefault(goal.goal_id, goal.entry)
-        if map_check is not None:
-            reason = map_check(goal.x, goal.y)
-            if reason:
-                problems.append(f"{goal.entry} (id {goal.goal_id!r}): {reason}")
+    _check_goals(goals, map_check, problems)
     if problems:
         raise MissionError(problems, source)
     return Mission(goals=tuple(goals), agents=tuple(known_agents), source=source, **policy)

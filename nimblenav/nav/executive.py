@@ -156,16 +156,9 @@ class Executive:
 
     def cycle(self, now: float) -> Optional[Tuple[str, str]]:
         """One executeCycle; returns the terminal ``(state, text)`` or None while active."""
-        p = self.p
         pose = self.backend.robot_pose()
         if pose is not None:
-            self.backend.feedback(pose)
-            ref = self.oscillation_pose
-            if ref is None or math.hypot(pose[0] - ref[0], pose[1] - ref[1]) >= p.oscillation_distance:
-                self.last_oscillation_reset = now
-                self.oscillation_pose = pose
-                if self.trigger == OSCILLATION_R:
-                    self.recovery_index = 0
+            self._track_oscillation(pose, now)
         if not self.backend.costmap_current():
             self.backend.log("warn", "Sensor data is out of date, we're not going to allow commanding of the base "
                                      "for safety")
@@ -178,43 +171,67 @@ class Executive:
 
         if self.state == PLANNING:
             return None
-
         if self.state == CONTROLLING:
-            if self.backend.goal_reached():
-                self.reset()
-                return "SUCCEEDED", TEXT_REACHED
-            if p.oscillation_timeout > 0.0 and self.last_oscillation_reset + p.oscillation_timeout < now:
-                self.backend.publish_velocity(0.0, 0.0)
-                self.state = CLEARING
-                self.trigger = OSCILLATION_R
-            cmd = self.backend.compute_velocity()
-            if cmd is not None:
-                self.last_valid_control = now
-                self.backend.publish_velocity(cmd[0], cmd[1])
-                if self.trigger == CONTROLLING_R:
-                    self.recovery_index = 0
-            elif now > self.last_valid_control + p.controller_patience:
-                self.backend.publish_velocity(0.0, 0.0)
-                self.state = CLEARING
-                self.trigger = CONTROLLING_R
-            else:
-                # no valid command yet: replan (the C++ moves to PLANNING with a fresh planner patience)
-                self.last_valid_plan = now
-                self.planning_retries = 0
-                self.state = PLANNING
-                self.backend.publish_velocity(0.0, 0.0)
-            return None
+            return self._control_step(now)
+        return self._clear_step(now)
 
-        # CLEARING
-        if p.recovery_behavior_enabled and self.recovery_index < len(self.recovery_names):
-            self.backend.log("debug", f"Executing behavior {self.recovery_index + 1} of {len(self.recovery_names)}")
-            self.backend.run_recovery(self.recovery_index, self.recovery_names[self.recovery_index])
-            self.last_oscillation_reset = self.clock_after_recovery(now)
-            self.last_valid_plan = self.last_oscillation_reset
+    def _track_oscillation(self, pose: Pose2D, now: float) -> None:
+        """Publish feedback; restart the oscillation clock once the robot moved ``oscillation_distance``."""
+        self.backend.feedback(pose)
+        ref = self.oscillation_pose
+        if ref is None or math.hypot(pose[0] - ref[0], pose[1] - ref[1]) >= self.p.oscillation_distance:
+            self.last_oscillation_reset = now
+            self.oscillation_pose = pose
+            if self.trigger == OSCILLATION_R:
+                self.recovery_index = 0
+
+    def _control_step(self, now: float) -> Optional[Tuple[str, str]]:
+        """CONTROLLING state: goal check, oscillation check, then one velocity command."""
+        p = self.p
+        if self.backend.goal_reached():
+            self.reset()
+            return "SUCCEEDED", TEXT_REACHED
+        if p.oscillation_timeout > 0.0 and self.last_oscillation_reset + p.oscillation_timeout < now:
+            self.backend.publish_velocity(0.0, 0.0)
+            self.state = CLEARING
+            self.trigger = OSCILLATION_R
+        cmd = self.backend.compute_velocity()
+        if cmd is not None:
+            self.last_valid_control = now
+            self.backend.publish_velocity(cmd[0], cmd[1])
+            if self.trigger == CONTROLLING_R:
+                self.recovery_index = 0
+        elif now > self.last_valid_control + p.controller_patience:
+            self.backend.publish_velocity(0.0, 0.0)
+            self.state = CLEARING
+            self.trigger = CONTROLLING_R
+        else:
+            # no valid command yet: replan (the C++ moves to PLANNING with a fresh planner patience)
+            self.last_valid_plan = now
             self.planning_retries = 0
             self.state = PLANNING
-            self.recovery_index += 1
+            self.backend.publish_velocity(0.0, 0.0)
+        return None
+
+    def _clear_step(self, now: float) -> Optional[Tuple[str, str]]:
+        """CLEARING state: run the next recovery behaviour, or abort once they are all used."""
+        if self.p.recovery_behavior_enabled and self.recovery_index < len(self.recovery_names):
+            self._run_next_recovery(now)
             return None
+        return self._abort_after_recoveries()
+
+    def _run_next_recovery(self, now: float) -> None:
+        """Run recovery ``recovery_index``, then plan again with fresh timers."""
+        self.backend.log("debug", f"Executing behavior {self.recovery_index + 1} of {len(self.recovery_names)}")
+        self.backend.run_recovery(self.recovery_index, self.recovery_names[self.recovery_index])
+        self.last_oscillation_reset = self.clock_after_recovery(now)
+        self.last_valid_plan = self.last_oscillation_reset
+        self.planning_retries = 0
+        self.state = PLANNING
+        self.recovery_index += 1
+
+    def _abort_after_recoveries(self) -> Tuple[str, str]:
+        """Every recovery was used: log why, reset, and return the ABORTED result for the trigger."""
         texts = {CONTROLLING_R: ("Aborting because a valid control could not be found. Even after executing all "
                                  "recovery behaviors", TEXT_NO_CONTROL),
                  PLANNING_R: ("Aborting because a valid plan could not be found. Even after executing all recovery "
