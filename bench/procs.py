@@ -3,17 +3,13 @@ a roslaunch started (from /proc), and the CPU seconds they used."""
 from __future__ import annotations
 
 import os
-import socket
 from typing import Dict, List, Optional, Sequence
+
+from nimblenav.net import free_port
 
 HZ = os.sysconf("SC_CLK_TCK")
 
-
-def free_port() -> int:
-    """A TCP port on localhost nobody listens on now (for ``roslaunch -p`` / a master URI)."""
-    with socket.socket() as sock:
-        sock.bind(("localhost", 0))
-        return int(sock.getsockname()[1])
+__all__ = ["HZ", "cpu_description", "cpu_seconds", "descendants", "free_port", "proc_stat"]
 
 
 def proc_stat(pid: int) -> Optional[List[str]]:

@@ -9,26 +9,17 @@ import contextlib
 import logging
 import os
 import signal
-import socket
 import subprocess
 import time
 from typing import Callable, Dict, List, Optional, Sequence
 
 from nimblenav.demo.options import DemoOptions
+from nimblenav.net import free_port
+
+__all__ = ["Child", "Launch", "StackError", "free_port", "node_executable", "run_dispatcher", "tail", "wait_until"]
 
 LOG = logging.getLogger("nimblenav.demo")
 
-
-def free_port() -> int:
-    """A TCP port free on this computer now, for the demo's own ROS master.
-
-    Why: a ``roscore`` already running (on 11311, or rostest's) must not see the demo's nodes,
-    nor the demo its. The OS picks the port; the small window before roslaunch binds it is
-    covered by the caller retrying on a failed start.
-    """
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 class StackError(RuntimeError):
     """The ROS stack did not come up or died; the message says what was missing."""

@@ -28,6 +28,7 @@ import threading
 import time
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
+from nimblenav.net import free_port as _free_port
 from nimblenav.uav import telemetry as tm
 from nimblenav.uav._mav import mavlink, mavutil
 
@@ -364,10 +365,8 @@ class FakeVehicle:
 
 
 def free_port(kind: int = socket.SOCK_DGRAM, host: str = "127.0.0.1") -> int:
-    """A port nothing is bound to right now on ``host`` (the OS picks it): for tests and demos."""
-    with socket.socket(socket.AF_INET, kind) as sock:
-        sock.bind((host, 0))
-        return sock.getsockname()[1]
+    """A free port for a vehicle link (UDP by default): :func:`nimblenav.net.free_port`."""
+    return _free_port(kind, host)
 
 
 def mtype_is(msg: Any, name: str) -> bool:
