@@ -53,6 +53,7 @@ class DemoOptions:
     timeout: float = 0.0  # 0: from the goals' distances (mission_timeout)
     goal_timeout: float = 0.0  # 0: per goal, from its distance (goal_timeouts)
     startup_timeout: float = 90.0
+    uav: bool = False  # fly the fake vehicle and its simulated camera: the map comes from its captures
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``run_demo`` argument parser (exposed for tests and ``--help``)."""
@@ -72,6 +73,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="side of the generated arena, metres (ignored with --image)")
     src.add_argument("--maze-cells", type=int, default=MAZE_CELLS,
                      help="maze cells per side of the generated arena (corridor = arena size / cells)")
+    src.add_argument("--uav", action="store_true",
+                     help="the whole loop: the fake drone takes off, its simulated camera photographs the "
+                          "generated arena, the map and the robots' poses come from that picture (scale from "
+                          "the flight's GSD), and a second capture after a new obstacle updates every robot's map")
     src.add_argument("--method", choices=("controlled", "unet"), default="controlled",
                      help="segmentation: the paper's OpenCV pipeline, or the U-Net (needs --checkpoint)")
     src.add_argument("--checkpoint", help="U-Net weights file (from train_unet) for --method unet")
@@ -120,6 +125,24 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
         raise DemoError(f"--arena-size must be between 1 and 15 m, got {args.arena_size_m}")
     if args.maze_cells < 1:
         raise DemoError(f"--maze-cells must be at least 1, got {args.maze_cells}")
+    _check_sources(args)
+    try:
+        parse_scale(args.scale)
+    except ValueError as exc:
+        raise DemoError(f"--scale: {exc}") from None
+    if args.uav:
+        _check_uav(args)
+    return DemoOptions(image=args.image, scene_seed=args.scene_seed, arena_size_m=args.arena_size_m,
+                       maze_cells=args.maze_cells, method=args.method,
+                       checkpoint=args.checkpoint, scale=args.scale, fast=args.fast, map_rule=args.map_rule,
+                       sigma_rule=args.sigma_rule, robots=args.robots,
+                       goals_per_robot=args.goals_per_robot, plan_seed=args.plan_seed, rviz=args.rviz,
+                       nav=args.nav, sim=args.sim, sim_speed=args.sim_speed,
+                       out=os.path.abspath(args.out), timeout=args.timeout,
+                       goal_timeout=args.goal_timeout, startup_timeout=args.startup_timeout, uav=args.uav)
+
+def _check_sources(args: argparse.Namespace) -> None:
+    """The picture, the segmentation and its weights exist and go together."""
     if args.image is not None and not os.path.isfile(args.image):
         raise DemoError(f"--image {args.image}: no such file")
     if args.method == "unet":
@@ -129,18 +152,19 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
             raise DemoError(f"--checkpoint {args.checkpoint}: no such file")
     if args.method != "controlled" and (args.map_rule, args.sigma_rule) != ("refined", "opencv"):
         raise DemoError(f"--map-rule and --sigma-rule choose the controlled pipeline's map, not --method {args.method}")
-    try:
-        parse_scale(args.scale)
-    except ValueError as exc:
-        raise DemoError(f"--scale: {exc}") from None
-    return DemoOptions(image=args.image, scene_seed=args.scene_seed, arena_size_m=args.arena_size_m,
-                       maze_cells=args.maze_cells, method=args.method,
-                       checkpoint=args.checkpoint, scale=args.scale, fast=args.fast, map_rule=args.map_rule,
-                       sigma_rule=args.sigma_rule, robots=args.robots,
-                       goals_per_robot=args.goals_per_robot, plan_seed=args.plan_seed, rviz=args.rviz,
-                       nav=args.nav, sim=args.sim, sim_speed=args.sim_speed,
-                       out=os.path.abspath(args.out), timeout=args.timeout,
-                       goal_timeout=args.goal_timeout, startup_timeout=args.startup_timeout)
+
+
+def _check_uav(args: argparse.Namespace) -> None:
+    """``--uav`` photographs the generated arena with the simulated camera and scales by the GSD."""
+    if args.image is not None:
+        raise DemoError("--uav photographs the generated arena with its simulated camera: leave out --image")
+    if args.method != "controlled":
+        raise DemoError("--uav maps its capture with the controlled pipeline: leave out --method")
+    if args.scale != "auto":
+        raise DemoError("--uav scales each capture by its ground sample distance: leave out --scale")
+    if args.sim != "lite":
+        raise DemoError("--uav needs --sim lite (Stage's world is a map file; the uav map is live)")
+
 
 def parse_options(argv: Sequence[str]) -> DemoOptions:
     """Parse and validate the command line; argparse's exit 2 on a malformed one."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Dict, List, Mapping, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -77,7 +77,7 @@ def leg_headings(region: np.ndarray, a: np.ndarray, b: np.ndarray, resolution: f
 def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, robot_radius: float = BURGER.radius,
               margin: float = DEFAULT_MARGIN, seed: int = 0, prefix: str = "turtle_") -> List[RobotPlan]:
     """Starts spread over the reachable free space (:func:`nimblenav.fleet.placement.place_robots`),
-    each robot's goals as far as possible from the starts.
+    each robot's goals as far as possible from the starts (:func:`plan_goals`).
 
     ``margin`` is extra clearance beyond the robot's radius, so that the inflated costmap still
     leaves the start and goal cells free. Goals are in the same connected region as the starts.
@@ -85,13 +85,28 @@ def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, ro
     if n_robots < 1 or goals_per_robot < 1:
         raise ValueError("need at least one robot and one goal per robot")
     region = reachable_region(occ, robot_radius + margin)
-    cells = region_cells(region)
     need = n_robots * (1 + goals_per_robot)
-    if len(cells) < need * 4:
-        raise NoRoomError(f"only {len(cells)} cells have room for a robot; {need} poses requested")
+    if int(region.sum()) < need * 4:
+        raise NoRoomError(f"only {int(region.sum())} cells have room for a robot; {need} poses requested")
     rng = np.random.default_rng(seed)
     robots = place_robots(occ, n_robots, robot_radius + margin, spacing=2 * robot_radius, rng=rng, prefix=prefix)
+    return plan_goals(occ, robots, goals_per_robot, rng, region=region)
+
+
+def plan_goals(occ: OccupancyMap, robots: Sequence[Robot], goals_per_robot: int, rng: np.random.Generator,
+               robot_radius: float = BURGER.radius, margin: float = DEFAULT_MARGIN,
+               region: Optional[np.ndarray] = None, face_first_leg: bool = True) -> List[RobotPlan]:
+    """Goals for robots already standing at their starts, as far as possible from them, in the
+    starts' reachable region; each start faces its first leg unless ``face_first_leg`` is off (a
+    robot already placed keeps its heading). :class:`NoRoomError` if a start is not in the region."""
+    region = reachable_region(occ, robot_radius + margin) if region is None else region
+    cells = region_cells(region)
     starts = [np.array(occ.world_to_cell(r.x, r.y), float) for r in robots]
+    for r, start in zip(robots, starts):
+        if not region[int(start[0]), int(start[1])]:
+            raise NoRoomError(f"{r.name} at ({r.x:.2f}, {r.y:.2f}) is not in the map's reachable free space "
+                              f"({robot_radius + margin:.2f} m of room)")
+    n_robots = len(robots)
     goals = spread_cells(cells, n_robots * goals_per_robot, rng, avoid=np.array(starts))
     # Each round of goals goes to the robots by minimum total distance (Hungarian): a
     # minimum-length matching has no crossing segments, so robots do not cut across each other.
@@ -107,15 +122,16 @@ def plan_demo(occ: OccupancyMap, n_robots: int = 2, goals_per_robot: int = 1, ro
     for robot, start, own in zip(robots, starts, own_goals):
         poses = []
         previous = start
-        start_yaw = 0.0
+        start_yaw = robot.yaw
         for k, goal in enumerate(own):
             depart, arrive = leg_headings(region, previous, goal, occ.resolution)
-            if k == 0:
+            if k == 0 and face_first_leg:
                 start_yaw = depart
             poses.append(Pose2D(*occ.cell_to_world(int(goal[0]), int(goal[1])), yaw=arrive))
             previous = goal
         plans.append(RobotPlan(Robot(robot.name, robot.pose._replace(yaw=start_yaw)), tuple(poses)))
     return plans
+
 
 def _r(value: float) -> float:
     return round(float(value), 3)

@@ -11,7 +11,7 @@ import logging
 import os
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Dict, List, Mapping, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 import yaml
@@ -87,8 +87,8 @@ class Prepared:
 
     image: np.ndarray
     image_info: Dict[str, Any]
-    generated: GeneratedMap
-    occ: OccupancyMap  # the generated grid, as map_server serves it from generated.yaml_path
+    generated: Optional[GeneratedMap]  # None with --uav: the map is made live, from the drone's capture
+    occ: OccupancyMap  # the generated grid as map_server serves it (--uav: the arena's true map)
     plans: Tuple[RobotPlan, ...]
     timeouts: Dict[str, float]
     mission: Mission

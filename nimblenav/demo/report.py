@@ -114,11 +114,47 @@ def last_attempts(mission_summary: Optional[MissionSummary]) -> Dict[str, Tuple[
                 latest[attempt.agent] = (when, (goal.goal, goal.x, goal.y, str(attempt.outcome)))
     return {agent: info for agent, (_when, info) in latest.items()}
 
-def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: GeneratedMap,
-              occ: OccupancyMap, plans: Sequence[RobotPlan], recordings: Mapping[str, Recording],
+def map_section(generated: GeneratedMap, occ: OccupancyMap, image_info: Mapping[str, Any]) -> Dict[str, Any]:
+    """The summary's ``map``: files, size, scale and how it was made; against the truth where known."""
+    section: Dict[str, Any] = {
+        "yaml": generated.yaml_path, "image": generated.image_path, **_grid_counts(occ),
+        "m_per_px": generated.scale.m_per_px, "scale_source": generated.scale.source,
+        "summary": generated.summary(), "made_by": dict(generated.provenance)}  # as the YAML's nimblenav: says
+    if "true_m_per_px" in image_info:  # a generated scene: the exact truth is known
+        section["scale_error_pct"] = round(100.0 * (generated.scale.m_per_px / image_info["true_m_per_px"] - 1.0), 2)
+    truth = image_info.get("true_free")
+    if truth is not None:
+        truth = truth_at_work_scale(np.asarray(truth, bool), generated.mask.shape, generated.work_scale)
+    if truth is not None:
+        section["free_space_iou"] = _iou(truth, generated.mask)
+    return section
+
+
+def served_map_section(occ: OccupancyMap, truth: OccupancyMap, made_by: str) -> Dict[str, Any]:
+    """The summary's ``map`` for a map served live (``--uav``): compared cell by cell with the true map."""
+    section: Dict[str, Any] = {**_grid_counts(occ), "made_by": made_by}
+    if occ.data.shape == truth.data.shape and abs(occ.resolution - truth.resolution) < 1e-6:  # float32 on the wire
+        section["free_space_iou"] = _iou(occ.data == 0, truth.data == 0)
+    return section
+
+
+def _grid_counts(occ: OccupancyMap) -> Dict[str, Any]:
+    return {"width": occ.width, "height": occ.height, "resolution": occ.resolution,
+            "origin": [_r(v) for v in occ.origin], "free_cells": int((occ.data == 0).sum()),
+            "occupied_cells": int((occ.data == 100).sum())}
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> Optional[float]:
+    union = np.logical_or(a, b).sum()
+    return round(float(np.logical_and(a, b).sum() / union), 4) if union else None
+
+
+def summarise(opts: DemoOptions, image_info: Mapping[str, Any], map_info: Mapping[str, Any],
+              plans: Sequence[RobotPlan], recordings: Mapping[str, Recording],
               mission_summary: Optional[MissionSummary], dispatcher_code: Optional[int],
               problems: Sequence[str], timings: Mapping[str, float], nav: str = "") -> Dict[str, Any]:
-    """The run's ``summary.json``: inputs, map, per-robot paths, the dispatcher's summary, verdict.
+    """The run's ``summary.json``: inputs, map (``map_info``: :func:`map_section`), per-robot paths,
+    the dispatcher's summary, verdict.
 
     ``problems`` are failures the orchestrator saw itself (stack did not start, localisation not
     confirmed, dispatcher timed out); :func:`failures` adds the mission's own.
@@ -151,13 +187,7 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: Gener
         "failures": [],
         "options": asdict(opts),
         "image": info,
-        "map": {"yaml": generated.yaml_path, "image": generated.image_path,
-                "width": occ.width, "height": occ.height, "resolution": occ.resolution,
-                "origin": [_r(v) for v in occ.origin],
-                "free_cells": int((occ.data == 0).sum()), "occupied_cells": int((occ.data == 100).sum()),
-                "m_per_px": generated.scale.m_per_px, "scale_source": generated.scale.source,
-                "summary": generated.summary(),
-                "made_by": dict(generated.provenance)},  # as the map YAML's nimblenav: records it
+        "map": dict(map_info),
         "nav": nav,
         "sim": opts.sim,
         "stack": stack_label(nav, opts.sim),
@@ -166,16 +196,6 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], generated: Gener
         "mission": mission_summary.to_dict() if mission_summary is not None else None,
         "timings_s": {k: round(float(v), 2) for k, v in timings.items()},
     }
-    if "true_m_per_px" in image_info:  # a generated scene: the exact truth is known
-        summary["map"]["scale_error_pct"] = round(
-            100.0 * (generated.scale.m_per_px / image_info["true_m_per_px"] - 1.0), 2)
-    truth = image_info.get("true_free")
-    if truth is not None:
-        truth = truth_at_work_scale(np.asarray(truth, bool), generated.mask.shape, generated.work_scale)
-    if truth is not None:
-        union = np.logical_or(truth, generated.mask).sum()
-        summary["map"]["free_space_iou"] = round(float(np.logical_and(truth, generated.mask).sum() / union), 4) \
-            if union else None
     found = failures(mission_summary, problems, dispatcher_code)
     summary["failures"] = found
     summary["succeeded"] = not found

@@ -25,9 +25,11 @@ say which goal and why), 2 on bad input or when the stack did not come up, 130 w
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import signal
+import socket
 import sys
 import time
 import xml.dom.minidom
@@ -36,7 +38,16 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import yaml
 
-from nimblenav.demo.display import RvizScreen
+from nimblenav.demo.display import RvizScreen, write_png
+from nimblenav.demo.flight import (
+    ALTITUDE_M,
+    CAMERA_FOCAL_PX,
+    CAMERA_HEIGHT,
+    CAMERA_WIDTH,
+    FlightPlan,
+    plan_on_capture,
+    prepare_flight,
+)
 from nimblenav.demo.options import (
     DISPATCHER_SUMMARY,
     EXIT_ERROR,
@@ -50,11 +61,21 @@ from nimblenav.demo.options import (
     DemoOptions,
     parse_options,
 )
+from nimblenav.demo.plan import NoRoomError
 from nimblenav.demo.prepare import Prepared, prepare
 from nimblenav.demo.processes import Child, Launch, StackError, free_port, run_dispatcher, wait_until
-from nimblenav.demo.report import build_traces, headline, stack_label, summarise, write_outputs
+from nimblenav.demo.report import (
+    build_traces,
+    headline,
+    map_section,
+    served_map_section,
+    stack_label,
+    summarise,
+    write_outputs,
+)
 from nimblenav.fleet.expand import ExpandedFleet, write_fleet
 from nimblenav.io_utils import atomic_write_text
+from nimblenav.mapping.map_files import OccupancyMap, grid_to_pgm_pixels
 from nimblenav.mission.summary import MissionSummary, SummaryError, load_summary
 
 LOG = logging.getLogger("nimblenav.demo")
@@ -66,8 +87,9 @@ def step(n: int, text: str) -> None:
     LOG.info("%d/%d %s", n, STEPS, text)
 
 
-def demo_launch_xml(fleet: ExpandedFleet, opts: DemoOptions) -> str:
-    """The demo's launch file: the fleet expanded for it, with sim time and its summary parameter.
+def demo_launch_xml(fleet: ExpandedFleet, opts: DemoOptions, uav: Optional[Dict[str, str]] = None) -> str:
+    """The demo's launch file: the fleet expanded for it, with sim time and its summary parameter,
+    and with ``uav`` (``--uav``) ``launch/include/uav.launch`` given those args (the live map).
 
     Kept in the output folder so that ``roslaunch <out>/demo.launch`` brings the same stack up
     again by hand. ``--sim-speed`` becomes the lite simulator's ``real_time_factor``.
@@ -80,6 +102,10 @@ def demo_launch_xml(fleet: ExpandedFleet, opts: DemoOptions) -> str:
     summary = ET.SubElement(root, "rosparam", {"param": "/nimblenav/fleet"})
     summary.text = yaml.safe_dump(fleet.summary(), default_flow_style=True, width=10**6).strip()
     ET.SubElement(root, "include", {"file": fleet.launch})
+    if uav is not None:
+        inc = ET.SubElement(root, "include", {"file": "$(find nimblenav)/launch/include/uav.launch"})
+        for key, value in uav.items():
+            ET.SubElement(inc, "arg", {"name": key, "value": value})
     pretty = xml.dom.minidom.parseString(ET.tostring(root, encoding="unicode")).toprettyxml(indent="  ")
     return '<?xml version="1.0"?>\n' + pretty.split("\n", 1)[1]
 
@@ -116,6 +142,9 @@ class StackRun:
         self.problems: List[str] = []
         self.dispatcher_code: Optional[int] = None
         self.mission_summary: Optional[MissionSummary] = None
+        self.flight: Any = None  # nimblenav.ros.demo_observer.Flight with --uav
+        self.flight_plan: Optional[FlightPlan] = None
+        self.updated = False  # --uav: the second capture was taken
 
     @property
     def summary_path(self) -> str:
@@ -124,10 +153,13 @@ class StackRun:
     def start(self) -> None:
         """Step 4: expand the fleet, write demo.launch, start the master and roslaunch."""
         opts, prepared = self.opts, self.prepared
+        live = opts.uav  # the map comes from the drone's captures: no map file, no map server
         self.fleet = write_fleet(os.path.join(opts.out, "launch", FLEET_LAUNCH), [p.robot for p in prepared.plans],
-                                 prepared.occ, prepared.generated.yaml_path or "", opts.nav, opts.sim, opts.rviz)
+                                 None if live else prepared.occ,
+                                 "" if live or prepared.generated is None else prepared.generated.yaml_path or "",
+                                 opts.nav, opts.sim, opts.rviz)
         launch_file = os.path.join(opts.out, LAUNCH_FILE)
-        atomic_write_text(launch_file, demo_launch_xml(self.fleet, opts))
+        atomic_write_text(launch_file, demo_launch_xml(self.fleet, opts, self._uav_args() if live else None))
         step(4, f"stack: roslaunch {launch_file} on its own master, port {self.port} (logs: logs/)")
         LOG.info("   stack: %s", stack_label(self.fleet.nav, opts.sim))
         if opts.rviz and not self.env.get("DISPLAY"):
@@ -145,7 +177,32 @@ class StackRun:
             raise StackError(f"roslaunch did not load {launch_file} within {limit:.0f} s; see {self.launch.log_path}")
         demo_observer.start_node()
         self.recorder = demo_observer.Recorder([p.name for p in prepared.plans])
+        if live:
+            self.flight = demo_observer.Flight(prepared.plans, self.recorder)
 
+    def _uav_args(self) -> Dict[str, str]:
+        """uav.launch's args for the fake drone and its simulated camera over the prepared arena."""
+        return {"uav": f"udpin:127.0.0.1:{free_port(socket.SOCK_DGRAM)}", "simulate": "true",
+                "robots": self.prepared.robots_yaml, "out_dir": os.path.join(self.opts.out, "uav"),
+                "scene_seed": str(self.opts.scene_seed), "focal_px": f"{CAMERA_FOCAL_PX:g}",
+                "image_width": str(CAMERA_WIDTH), "image_height": str(CAMERA_HEIGHT),
+                "takeoff_altitude": f"{ALTITUDE_M:g}", "match": "colour"}
+
+    def fly(self) -> None:
+        """--uav, step 5's first half: take off, hover, capture; the map is made of the picture."""
+        assert self.launch is not None and self.flight_plan is not None
+        limit = self.opts.startup_timeout
+        self.flight.take_off(self.flight_plan.altitude_m, limit, self.launch.dead)
+        self.flight.capture(limit, self.launch.dead)
+        self.first_map = self.recorder.last_map
+        from nimblenav.ros.msg_conv import msg_to_occupancy_map
+
+        try:
+            self.prepared, self.opts, spots = plan_on_capture(msg_to_occupancy_map(self.first_map), self.prepared,
+                                                             self.opts)
+        except NoRoomError as exc:
+            raise StackError(f"the map made of the capture has no room for the mission: {exc}") from None
+        self.flight_plan = dataclasses.replace(self.flight_plan, obstacle_spots=tuple(spots))
     def wait_up(self) -> None:
         """Step 5: the map served and every robot's ground truth seen."""
         assert self.launch is not None
@@ -160,10 +217,19 @@ class StackRun:
                              "(simulator not up?)")
 
     def localise(self) -> None:
-        """Step 6: every robot's start sent as its initial pose and confirmed."""
+        """Step 6: every robot's start sent as its initial pose and confirmed (--uav: the poses
+        marker_localizer read from the picture, checked against where the robots really are)."""
         from nimblenav.ros.demo_observer import localise
 
         assert self.launch is not None
+        if self.flight is not None:
+            step(6, "initial poses from the robots' markers in the picture (marker_localizer)")
+            off = self.flight.localised(self.opts.startup_timeout, self.launch.dead)
+            if off:
+                said = self.flight.status.get("marker_localizer")
+                raise StackError(f"the picture's poses of {', '.join(off)} are missing or more than "
+                                 f"5 cm / 0.05 rad off; marker_localizer says: {said}")
+            return
         step(6, "initial poses on <ns>/initialpose (rviz's 2D Pose Estimate), confirmed on amcl_pose")
         unconfirmed = localise(self.prepared.plans, self.recorder, self.opts.startup_timeout, self.launch.dead)
         if unconfirmed:
@@ -181,8 +247,18 @@ class StackRun:
             os.unlink(self.summary_path)  # an old run's summary must not pass for this one's
         graph = GraphSnapshot(self.master, self.recorder, os.path.join(self.opts.out, GRAPH_DOT))
         log = os.path.join(self.logs, "goal_dispatcher.log")
+
+        def tick() -> None:
+            graph.tick()
+            if self.flight is not None and not self.updated and self.recorder.goals_succeeded >= 1:
+                self.update_map()
+
         self.dispatcher_code = run_dispatcher(self.opts, self.prepared.mission_yaml, self.summary_path, log,
-                                              self.env, self.launch.dead, self.children, graph.tick)
+                                              self.env, self.launch.dead, self.children, tick)
+        if self.flight is not None:
+            if not self.updated:
+                self.problems.append("the mission ended before the second capture (no goal was reached first)")
+            self.flight.land(10.0)
         if self.dispatcher_code is None:
             self.problems.append("the goal dispatcher did not stop and was killed")
         elif self.dispatcher_code == EXIT_ERROR:
@@ -194,6 +270,47 @@ class StackRun:
             self.screen.save(os.path.join(self.opts.out, RVIZ_PNG))
         self.mission_summary = read_mission_summary(self.summary_path)
 
+    def served_map(self) -> Optional[OccupancyMap]:
+        """--uav: the last map map_generator served (the map every robot ended with), else None."""
+        if self.flight is None or self.recorder is None or self.recorder.last_map is None:
+            return None
+        from nimblenav.ros.msg_conv import msg_to_occupancy_map
+
+        return msg_to_occupancy_map(self.recorder.last_map)
+
+    def uav_record(self, final: Optional[OccupancyMap]) -> Dict[str, Any]:
+        """The summary's ``uav``: the flight, the poses from the picture, both maps (as PNGs) against the truth."""
+        from nimblenav.ros.msg_conv import msg_to_occupancy_map
+
+        record = dict(self.flight.record())
+        spot = getattr(self, "obstacle_xy", None)
+        record["obstacle_xy"] = list(spot) if spot else None
+        record["maps_served"] = self.recorder.map_count
+        first = getattr(self, "first_map", None)
+        for label, occ in (("first", msg_to_occupancy_map(first) if first is not None else None), ("final", final)):
+            if occ is not None:
+                path = os.path.join(self.opts.out, f"map_{label}.png")
+                write_png(path, grid_to_pgm_pixels(occ.data))
+                record[f"map_{label}"] = {"png": path, **served_map_section(occ, self.prepared.occ, "map_generator")}
+        return record
+
+    def update_map(self) -> None:
+        """--uav, once a goal is reached: a new obstacle on the ground and a second capture, which
+        replaces every robot's map while they drive."""
+        assert self.launch is not None and self.flight_plan is not None
+        self.updated = True
+        recordings = self.recorder.recordings()
+        here = [rec.driven[-1] for rec in recordings.values() if rec.driven]
+        spot = self.flight_plan.spot_clear_of(here)
+        self.obstacle_xy = spot
+        try:
+            if spot is not None:
+                self.flight.drop_obstacle(spot)
+                time.sleep(1.0)  # the camera's next frames show it
+            self.flight.capture(30.0, self.launch.dead)
+        except StackError as exc:  # the fleet drives on with the first map; the run is failed for it
+            self.problems.append(f"the second capture failed: {exc}")
+
     def interrupted(self) -> None:
         """Ctrl-C or SIGTERM: the dispatcher first (it cancels its goals and writes its summary)."""
         self.problems.append("interrupted (Ctrl-C or SIGTERM)")
@@ -204,6 +321,8 @@ class StackRun:
     def stop(self) -> Dict[str, Any]:
         """Step 8 begins: the node, roslaunch, the master and Xvfb stopped; what was recorded."""
         recordings = self.recorder.recordings() if self.recorder is not None else {}
+        if self.flight is not None:
+            self.flight.close()
         if self.recorder is not None:
             from nimblenav.ros import demo_observer
 
@@ -217,13 +336,19 @@ class StackRun:
         return recordings
 
 
-def run_stack(opts: DemoOptions, prepared: Prepared, timings: Dict[str, float], started: float) -> int:
-    """Steps 4-8 (see :class:`StackRun`); returns the exit status."""
+def run_stack(opts: DemoOptions, prepared: Prepared, timings: Dict[str, float], started: float,
+              flight_plan: Optional[FlightPlan] = None) -> int:
+    """Steps 4-8 (see :class:`StackRun`); with ``flight_plan`` (``--uav``) the drone flies first.
+    Returns the exit status."""
     stack = StackRun(opts, prepared, timings)
+    stack.flight_plan = flight_plan
     code, interrupted = EXIT_ERROR, False
     try:
         t0 = time.monotonic()
         stack.start()
+        if flight_plan is not None:
+            step(5, "flight: take-off, hover, capture; the map is made of the picture")
+            stack.fly()
         stack.wait_up()
         timings["stack_up"] = time.monotonic() - t0
         stack.localise()
@@ -240,8 +365,14 @@ def run_stack(opts: DemoOptions, prepared: Prepared, timings: Dict[str, float], 
         recordings = stack.stop()
     timings["total"] = time.monotonic() - started
     nav = stack.fleet.nav if stack.fleet is not None else ""
-    summary = summarise(opts, prepared.image_info, prepared.generated, prepared.occ, prepared.plans, recordings,
+    final = stack.served_map()
+    map_info = (served_map_section(final, prepared.occ, "map_generator, from the drone's capture") if final
+                else map_section(prepared.generated, prepared.occ, prepared.image_info) if prepared.generated
+                else {})
+    summary = summarise(opts, prepared.image_info, map_info, prepared.plans, recordings,
                         stack.mission_summary, stack.dispatcher_code, stack.problems, timings, nav)
+    if stack.flight is not None:
+        summary["uav"] = stack.uav_record(final)
     if code == EXIT_ERROR:  # the stack never reached the mission
         summary["exit_code"] = EXIT_ERROR
     if interrupted:
@@ -249,7 +380,7 @@ def run_stack(opts: DemoOptions, prepared: Prepared, timings: Dict[str, float], 
     summary["ros_master_uri"] = stack.env["ROS_MASTER_URI"]  # the demo's own master (stopped by now)
     summary["logs"] = stack.logs
     traces = build_traces(prepared.plans, recordings, stack.mission_summary)
-    summary_path, png = write_outputs(opts.out, summary, prepared.occ, traces, prepared.image)
+    summary_path, png = write_outputs(opts.out, summary, final or prepared.occ, traces, prepared.image)
     report(summary, summary_path, png, timings["total"])
     return int(summary["exit_code"])
 
@@ -293,8 +424,11 @@ def run(argv: Sequence[str]) -> int:
     LOG.info("NimbleNav demo: %d robot(s), %d goal(s) each, output in %s", opts.robots, opts.goals_per_robot,
              opts.out)
     try:
-        prepared, opts = prepare(opts, step)
+        if opts.uav:
+            prepared, opts, flight_plan = prepare_flight(opts, step)
+        else:
+            (prepared, opts), flight_plan = prepare(opts, step), None
     except DemoError as exc:
         LOG.error("cannot run the demo: %s", exc)
         return EXIT_ERROR
-    return run_stack(opts, prepared, {"map": prepared.map_seconds}, started)
+    return run_stack(opts, prepared, {"map": prepared.map_seconds}, started, flight_plan)

@@ -19,6 +19,8 @@ from nimblenav.demo.report import (
     graph_dot,
     headline,
     last_attempts,
+    map_section,
+    served_map_section,
     summarise,
     truth_at_work_scale,
     write_outputs,
@@ -28,8 +30,8 @@ from nimblenav.mission.summary import MissionSummary
 
 
 def _summarise(built, mission, problems=(), code=0, recordings=None):
-    return summarise(built["opts"], built["info"], built["generated"], built["occ"], built["plans"],
-                          recordings or {}, mission, code, list(problems), {"total": 1.0}, "lite")
+    return summarise(built["opts"], built["info"], map_section(built["generated"], built["occ"], built["info"]),
+                     built["plans"], recordings or {}, mission, code, list(problems), {"total": 1.0}, "lite")
 
 
 def test_every_goal_reached_is_success(built, mission_summary):
@@ -160,3 +162,12 @@ def test_ground_truth_is_compared_at_the_generators_working_resolution():
     assert reduced.shape == (5, 6) and reduced[:, :3].all() and not reduced[:, 3:].any()
     assert truth_at_work_scale(truth, (10, 13), 1) is truth
     assert truth_at_work_scale(truth, (4, 4), 2) is None
+
+
+def test_a_served_map_is_compared_cell_by_cell_with_the_true_map(room):
+    served = OccupancyMap(room.data.copy(), room.resolution, room.origin)
+    served.data[10:20, 10:20] = 100  # 100 of the true free cells lost
+    section = served_map_section(served, room, "map_generator")
+    free = int((room.data == 0).sum())
+    assert section["free_space_iou"] == round((free - 100) / free, 4)
+    assert section["made_by"] == "map_generator" and section["free_cells"] == free - 100

@@ -55,5 +55,11 @@ def test_shipped_robot_files_are_valid() -> None:
     room = read_map(ROOM)
     for name in files:
         robots = load_robots(os.path.join(folder, name))
-        if all(r.machine is None for r in robots):
+        if name.startswith("uav"):  # the simulated UAV loop's fleet stands in sim_camera's default arena
+            from nimblenav.demo.flight import true_map
+            from nimblenav.scenes.arena import make_arena_scene
+
+            arena = make_arena_scene(seed=0, shadow=True, marker=False, arena_size_m=4.0, maze_cells=5)
+            check_poses(true_map(arena.free, arena.metres_per_pixel), robots)
+        elif all(r.machine is None for r in robots):
             check_poses(room, robots)  # simulated fleets start on free cells of the test room
