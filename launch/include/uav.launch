@@ -58,6 +58,8 @@
     <param name="image_topic" value="/uav_bridge/image"/>
     <param name="gsd_topic" value="/uav_bridge/gsd"/>
     <param name="generator_ns" value="/map_generator"/>
+    <!-- initial poses from the first capture; later ones only show the markers (the robots drive) -->
+    <param name="once" value="true"/>
   </node>
 
   <group if="$(arg simulate)">

@@ -15,6 +15,9 @@ ROS Parameters (private):
     ~max_match_distance (float, 0.5): nearest rule: most metres between a rough pose and its marker.
     ~hue_tolerance (float, 15.0): colour rule: most degrees of hue between a plate and its robot.
     ~publish (bool, true): publish ``<robot>/initialpose``; false = only show the markers.
+    ~once (bool, false): send initial poses from the first good picture only; later pictures (a
+        new capture while the robots drive) only update the markers and the status, since a
+        driving robot's localisation owns its pose (and a re-sent initial pose would reset it).
     ~image_topic (str, "image"), ~image_file (str, ""): the picture, as map_generator takes it.
     ~gsd_topic (str, ""): as map_generator's: a capture's m/px (std_msgs/Float64) replaces ~scale.
     ~generator_ns (str, ""): read the generator parameters below from this namespace (the map
@@ -69,6 +72,7 @@ from nimblenav.mapping.robot_markers import (
 )
 from nimblenav.ros.msg_conv import image_from_compressed_msg, image_from_msg, set_pose2d
 from nimblenav.ros.set_initial_pose import RVIZ_YAW_STD, initial_pose_msg, initialpose_topic
+from nimblenav.validators import as_bool
 
 NODE = "marker_localizer"
 
@@ -83,6 +87,7 @@ class NodeConfig:
     max_distance: float = DEFAULT_MAX_DISTANCE_M
     hue_tolerance: float = DEFAULT_HUE_TOLERANCE_DEG
     publish: bool = True
+    once: bool = False
     image_topic: str = "image"
     image_file: str = ""
     gsd_topic: str = ""
@@ -135,7 +140,8 @@ def load_config() -> NodeConfig:
         robots=robots, generator=generator_config(generator_ns or "~"), match=str(p("~match", "nearest")),
         max_distance=float(p("~max_match_distance", DEFAULT_MAX_DISTANCE_M)),
         hue_tolerance=float(p("~hue_tolerance", DEFAULT_HUE_TOLERANCE_DEG)),
-        publish=bool(p("~publish", True)), image_topic=str(p("~image_topic", "image")),
+        publish=bool(p("~publish", True)), once=as_bool(p("~once", False), "~once"),
+        image_topic=str(p("~image_topic", "image")),
         image_file=str(p("~image_file", "")), gsd_topic=str(p("~gsd_topic", "")),
         frame_id=str(p("~frame_id", "map")), xy_std=float(p("~xy_std", 0.05)), yaw_std=float(p("~yaw_std", 0.05)))
 
@@ -197,6 +203,7 @@ class MarkerLocalizerNode:
         self.pose_pubs = {r.name: rospy.Publisher(initialpose_topic(r.name), PoseWithCovarianceStamped, queue_size=1)
                           for r in config.robots} if config.publish else {}
         self.gsd: Optional[float] = None
+        self.sent = False  # initial poses went out (~once: no more)
         self.slot = LatestFrame()
         if config.gsd_topic:
             rospy.Subscriber(config.gsd_topic, Float64, self._on_gsd, queue_size=1)
@@ -263,15 +270,18 @@ class MarkerLocalizerNode:
         self.markers_pub.publish(marker_array(
             [(r.name if r.heading_known else f"{r.name} (front?)", r.x, r.y, r.yaw, robot_rgb(index[r.name]))
              for r in located], cfg.frame_id, stamp))
+        send = cfg.publish and not (cfg.once and self.sent)
         for r in located:
             if r.note:
                 rospy.logwarn("%s: %s", NODE, r.note)
-            if cfg.publish:
+            if send:
                 self.pose_pubs[r.name].publish(initial_pose_msg(
                     r.x, r.y, r.yaw, cfg.frame_id, stamp, cfg.xy_std, cfg.yaw_std if r.heading_known else RVIZ_YAW_STD))
+        self.sent = self.sent or send
         poses = " ".join(f"{r.name} ({r.x:.3f}, {r.y:.3f}, {r.yaw:.3f}{'' if r.heading_known else '?'})"
                          for r in located)
-        sent = "sent" if cfg.publish else "shown only (~publish false)"
+        sent = ("sent" if send else "shown only (~publish false)" if not cfg.publish
+                else "shown only (~once: the initial poses were sent from an earlier picture)")
         rospy.loginfo("%s: %s: %s %s", NODE, label, sent, poses)
         self._status(f"ok: {label}: {sent}: {poses}")
         return located
