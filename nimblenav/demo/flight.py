@@ -80,31 +80,51 @@ def with_obstacle(occ: OccupancyMap, xy: Tuple[float, float], side_m: float = OB
     return dataclasses.replace(occ, data=data)
 
 
+def leg_routes(occ: OccupancyMap, plans: Sequence[RobotPlan], region: np.ndarray
+               ) -> List[Tuple[str, List[Tuple[int, int]]]]:
+    """Each robot's legs as shortest 8-connected cell routes through ``region``, later legs first
+    per robot (what it drives after its first goal); a leg with no route is left out."""
+    from skimage.graph import route_through_array
+
+    cost = np.where(region, 1.0, np.inf)
+    out: List[Tuple[str, List[Tuple[int, int]]]] = []
+    for p in plans:
+        stops = [occ.world_to_cell(q.x, q.y) for q in (p.start, *p.goals)]
+        for a, b in list(zip(stops[:-1], stops[1:]))[::-1]:
+            try:
+                route, _ = route_through_array(cost, a, b, fully_connected=True, geometric=True)
+            except ValueError:
+                continue
+            out.append((p.name, [(int(r), int(c)) for r, c in route]))
+    return out
+
+
+#: Room beyond the robot's radius a way round the obstacle must keep: the planner's own limit is
+#: the inscribed radius plus footprint padding (0.115 m), so 0.155 m leaves a few centimetres.
+DETOUR_MARGIN = 0.05
+
+
 def obstacle_spots(occ: OccupancyMap, plans: Sequence[RobotPlan], keep_clear_m: float = 0.6,
-                   robot_radius: float = BURGER.radius, margin: float = DEFAULT_MARGIN + 0.1
-                   ) -> List[Tuple[float, float]]:
+                   robot_radius: float = BURGER.radius, margin: float = DETOUR_MARGIN,
+                   step_m: float = 0.25) -> List[Tuple[float, float]]:
     """Where a new obstacle makes robots replan without making any goal unreachable.
 
-    Candidates lie on the straight line of a robot's legs, its later legs first (the obstacle
-    appears once a goal is reached), at least ``keep_clear_m`` from every start and goal; those
-    whose obstacle leaves every start and goal in one region with ``margin`` more room than the
-    robot needs (a narrowed corridor is not enough for the local planner) are kept, in that order.
+    Candidates lie on the robots' routes every ``step_m``, later legs first (the obstacle appears
+    once a goal is reached), at least ``keep_clear_m`` from every start and goal; those whose
+    obstacle leaves every start and goal in one region with ``margin`` of room are kept, in that
+    order (an obstacle across a one-robot corridor without a way round is not).
     """
     poses = [(p.start.x, p.start.y) for p in plans] + [(g.x, g.y) for p in plans for g in p.goals]
-    legs: List[Tuple[Tuple[float, float], Tuple[float, float]]] = []
+    region = reachable_region(occ, robot_radius + margin)
     spots: List[Tuple[float, float]] = []
-    for p in plans:
-        stops = [(p.start.x, p.start.y)] + [(g.x, g.y) for g in p.goals]
-        legs += list(zip(stops[:-1], stops[1:]))[::-1]
-    for (ax, ay), (bx, by) in legs:
-        for t in np.linspace(0.2, 0.8, 13):
-            xy = (ax + t * (bx - ax), ay + t * (by - ay))
+    every = max(1, int(round(step_m / occ.resolution)))
+    for _name, route in leg_routes(occ, plans, region):
+        for row, col in route[every::every]:
+            xy = occ.cell_to_world(row, col)
             if min(math.hypot(xy[0] - x, xy[1] - y) for x, y in poses) < keep_clear_m:
                 continue
-            if not occ.contains(*xy) or occ.data[occ.world_to_cell(*xy)] != 0:
-                continue
-            region = reachable_region(with_obstacle(occ, xy), robot_radius + margin)
-            if all(region[occ.world_to_cell(x, y)] for x, y in poses):
+            after = reachable_region(with_obstacle(occ, xy), robot_radius + margin)
+            if all(after[occ.world_to_cell(x, y)] for x, y in poses):
                 spots.append((round(float(xy[0]), 3), round(float(xy[1]), 3)))
     return spots
 
@@ -141,22 +161,15 @@ def parked_in_the_way(occ: OccupancyMap, plans: Sequence[RobotPlan], clear_m: fl
                       robot_radius: float = BURGER.radius, margin: float = DEFAULT_MARGIN) -> bool:
     """Whether a robot's goal (where it stays once there) lies within ``clear_m`` of another robot's
     route: in a maze of one-robot corridors that robot would find the way blocked for good."""
-    from skimage.graph import route_through_array
-
     region = reachable_region(occ, robot_radius + margin)
-    cost = np.where(region, 1.0, np.inf)
-    cells = {p.name: [occ.world_to_cell(q.x, q.y) for q in (p.start, *p.goals)] for p in plans}
-    for p in plans:
-        route: List[Tuple[int, int]] = []
-        for a, b in zip(cells[p.name][:-1], cells[p.name][1:]):
-            try:
-                route += route_through_array(cost, a, b, fully_connected=True, geometric=True)[0]
-            except ValueError:
-                return True
+    routes = leg_routes(occ, plans, region)
+    if len(routes) < sum(len(p.goals) for p in plans):
+        return True  # a leg with no route at all
+    for name, route in routes:
         pts = np.array(route, float) * occ.resolution
         for other in plans:
-            if other.name != p.name and other.goals:
-                r, c = cells[other.name][-1]
+            if other.name != name and other.goals:
+                r, c = occ.world_to_cell(other.goals[-1].x, other.goals[-1].y)
                 if np.min(np.hypot(pts[:, 0] - r * occ.resolution, pts[:, 1] - c * occ.resolution)) < clear_m:
                     return True
     return False

@@ -100,8 +100,9 @@ class DemoEndToEnd(unittest.TestCase):
     def test_2_demo_reaches_every_goal(self) -> None:
         out = os.path.join(self.out, "demo")
         nav, sim = rospy.get_param("~nav", "lite"), rospy.get_param("~sim", "lite")
+        uav = bool(rospy.get_param("~uav", False))
         proc = self.run_demo("--out", out, "--goals-per-robot", "1", "--startup-timeout", "120",
-                             "--nav", nav, "--sim", sim, *scene_options())
+                             "--nav", nav, "--sim", sim, *scene_options(), *(["--uav"] if uav else []))
         self.assertEqual(proc.returncode, 0, f"run_demo failed:\n{proc.stdout[-4000:]}")
         self.assertIn("SUCCEEDED", proc.stdout)
         for step in range(1, 9):
@@ -124,13 +125,17 @@ class DemoEndToEnd(unittest.TestCase):
             self.assertGreaterEqual(len(robot["planned_m"]), 1, name)
             if robot["last_goal_outcome"] == "SUCCEEDED":
                 self.assertLess(robot["final_distance_to_last_goal_m"], 0.3, name)
-        self.assertEqual(summary["map"]["resolution"], 0.05)
-        self.assertLess(abs(summary["map"]["scale_error_pct"]), 10.0)
+        self.assertAlmostEqual(summary["map"]["resolution"], 0.05)
+        if uav:
+            self.check_flight(summary, out)
+        else:
+            self.assertLess(abs(summary["map"]["scale_error_pct"]), 10.0)
 
         picture = cv2.imread(os.path.join(out, "mission.png"))
         self.assertIsNotNone(picture, "mission.png is missing or not an image")
         self.assertGreater(picture.shape[1], picture.shape[0])  # three panels side by side
-        for name in ("map.pgm", "map.yaml", "robots.yaml", "mission.yaml", "demo.launch", "overhead.png"):
+        made = ("map_first.png", "map_final.png", "uav/uav_map.yaml") if uav else ("map.pgm", "map.yaml")
+        for name in (*made, "robots.yaml", "mission.yaml", "demo.launch", "overhead.png"):
             self.assertTrue(os.path.isfile(os.path.join(out, name)), name)
 
         # Its own master: this suite's master never saw the robots ...
@@ -143,6 +148,20 @@ class DemoEndToEnd(unittest.TestCase):
         with socket.socket() as sock:
             self.assertNotEqual(sock.connect_ex(("127.0.0.1", port)), 0, "the demo's master still listens")
         self.assertEqual(processes_using_master(summary["ros_master_uri"]), [])
+
+
+    def check_flight(self, summary: dict, out: str) -> None:
+        """--uav: a flight with two captures, the poses from the picture, the map against the truth."""
+        flight = summary["uav"]
+        events = [e["event"] for e in flight["events"]]
+        self.assertEqual(events[:2], ["hovering", "capture"])
+        self.assertEqual(events.count("capture"), 2, events)  # the second one while the robots drive
+        self.assertEqual(flight["maps_served"], 2)
+        for name, pose in flight["poses_from_picture"].items():
+            self.assertLess(pose["error_m"], 0.05, name)
+        self.assertGreater(summary["map"]["free_space_iou"], 0.85)  # the capture's map against the arena's truth
+        if flight["obstacle_xy"] is not None:  # the second map holds it
+            self.assertLess(flight["map_final"]["free_cells"], flight["map_first"]["free_cells"])
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from nimblenav.demo.flight import FlightPlan, obstacle_spots, parked_in_the_way, true_map, with_obstacle
+from nimblenav.demo.flight import DETOUR_MARGIN, FlightPlan, obstacle_spots, parked_in_the_way, true_map, with_obstacle
 from nimblenav.demo.options import parse_options
 from nimblenav.demo.plan import RobotPlan
 from nimblenav.fleet import Robot
@@ -39,7 +39,7 @@ def test_obstacle_spots_keep_every_goal_reachable_and_clear_of_robots():
     spots = obstacle_spots(occ, plans)
     assert spots
     for xy in spots:
-        region = reachable_region(with_obstacle(occ, xy), 0.255)
+        region = reachable_region(with_obstacle(occ, xy), 0.105 + DETOUR_MARGIN)
         assert all(region[occ.world_to_cell(x, y)] for x, y in ((0.5, 1.0), (4.0, 1.0), (0.5, 2.9)))
     plan = FlightPlan(8.5, tuple(spots))
     assert plan.spot_clear_of([spots[0]]) != spots[0]  # never dropped on a robot
