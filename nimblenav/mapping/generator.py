@@ -435,14 +435,7 @@ def generate_map(
         mask[roi.y // f:-(-(roi.y + roi.height) // f), roi.x // f:-(-(roi.x + roi.width) // f)] = True
     if config.clear_markers:
         mask = clear_marker_bodies(mask, full, f)
-    scaled = scale_mask(mask, estimate.m_per_px * f, resolution=config.resolution,
-                        canvas_cells=config.canvas_cells, fit=config.fit, yaw=config.yaw,
-                        origin=config.origin, free_fraction=config.free_fraction)
-    if f > 1:
-        # Callers place things by the frame's own pixels: back to them (u_work = u / f).
-        to_canvas = scaled.image_to_canvas.copy()
-        to_canvas[:, :2] /= f
-        scaled = dataclasses.replace(scaled, m_per_px=float(estimate.m_per_px), image_to_canvas=to_canvas)
+    scaled = scale_work_mask(mask, estimate, f, config)
     timings["scale"] = _lap(start)
     LOG.info("resampled to %dx%d cells at %.3f m/cell%s", scaled.size_cells[0], scaled.size_cells[1],
              scaled.resolution, " (cropped)" if scaled.cropped else "")
@@ -462,6 +455,21 @@ def generate_map(
         LOG.info("debug images: %s", ", ".join(result.debug_paths))
     timings["total"] = sum(timings.values())
     return result
+
+
+def scale_work_mask(mask: np.ndarray, estimate: ScaleEstimate, f: int, config: GeneratorConfig) -> ScaledMap:
+    """``mask`` (segmented at 1/``f`` of the frame) as the map ``config`` asks for, its pixel
+    transform in the frame's own pixels: what :func:`generate_map` serves, and what anything that
+    places image points on that map (robot markers) must use."""
+    scaled = scale_mask(mask, estimate.m_per_px * f, resolution=config.resolution,
+                        canvas_cells=config.canvas_cells, fit=config.fit, yaw=config.yaw,
+                        origin=config.origin, free_fraction=config.free_fraction)
+    if f > 1:
+        # Callers place things by the frame's own pixels: back to them (u_work = u / f).
+        to_canvas = scaled.image_to_canvas.copy()
+        to_canvas[:, :2] /= f
+        scaled = dataclasses.replace(scaled, m_per_px=float(estimate.m_per_px), image_to_canvas=to_canvas)
+    return scaled
 
 
 def clear_marker_bodies(mask: np.ndarray, frame: np.ndarray, f: int = 1, grow: float = 1.25) -> np.ndarray:

@@ -31,7 +31,6 @@ image headings are counter-clockwise on screen with 0 towards image right, map y
 """
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
@@ -42,7 +41,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from nimblenav.fleet.robot import Robot, robot_rgb
-from nimblenav.mapping.generator import GeneratorConfig, check_fits, work_reduction
+from nimblenav.mapping.generator import GeneratorConfig, check_fits, scale_work_mask, work_reduction
 from nimblenav.mapping.scale import (
     RobotMarker,
     ScaledMap,
@@ -50,7 +49,6 @@ from nimblenav.mapping.scale import (
     blob_candidates,
     dark_blobs,
     plate_contrast,
-    scale_mask,
 )
 
 LOG = logging.getLogger(__name__)
@@ -336,14 +334,7 @@ def map_scaling(image: np.ndarray, config: Optional[GeneratorConfig] = None) -> 
     check_fits(image.shape[:2], estimate.m_per_px, config)
     f = work_reduction(estimate.m_per_px, config.resolution, config.work_px_per_cell)
     shape = (image.shape[0] // f, image.shape[1] // f) if f > 1 else image.shape[:2]
-    scaled = scale_mask(np.ones(shape, bool), estimate.m_per_px * f, resolution=config.resolution,
-                        canvas_cells=config.canvas_cells, fit=config.fit, yaw=config.yaw,
-                        origin=config.origin, free_fraction=config.free_fraction)
-    if f > 1:
-        to_canvas = scaled.image_to_canvas.copy()
-        to_canvas[:, :2] /= f
-        scaled = dataclasses.replace(scaled, m_per_px=float(estimate.m_per_px), image_to_canvas=to_canvas)
-    return scaled, estimate
+    return scale_work_mask(np.ones(shape, bool), estimate, f, config), estimate
 
 
 def image_pose_to_map(scaled: ScaledMap, u: float, v: float, heading: float) -> Tuple[float, float, float]:
