@@ -35,8 +35,13 @@ def _extent(occ: OccupancyMap) -> Tuple[float, float, float, float]:
 
 
 def render_mission(path: str, occ: OccupancyMap, traces: Dict[str, RobotTrace],
-                   overhead_bgr: Optional[np.ndarray] = None, title: str = "NimbleNav mission") -> str:
-    """Write the mission figure as a PNG at ``path`` (atomically) and return the path."""
+                   overhead_bgr: Optional[np.ndarray] = None, title: str = "NimbleNav mission",
+                   first_map: Optional[OccupancyMap] = None) -> str:
+    """Write the mission figure as a PNG at ``path`` (atomically) and return the path.
+
+    ``first_map``: the map before a new capture replaced it (``--uav``): shown in the map panel,
+    while the paths are drawn on ``occ``, the map the robots ended with.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -52,8 +57,10 @@ def render_mission(path: str, occ: OccupancyMap, traces: Dict[str, RobotTrace],
         ax.axis("off")
     pixels = grid_to_pgm_pixels(occ.data)  # top-down, map_saver's grey levels
     extent = _extent(occ)
-    axes[0].imshow(pixels, cmap="gray", vmin=0, vmax=255, extent=extent)
-    axes[0].set_title(f"generated map ({occ.width}x{occ.height} @ {occ.resolution:.2f} m)")
+    shown = first_map if first_map is not None else occ
+    axes[0].imshow(grid_to_pgm_pixels(shown.data), cmap="gray", vmin=0, vmax=255, extent=_extent(shown))
+    axes[0].set_title(("map from the first capture" if first_map is not None else "generated map")
+                      + f" ({shown.width}x{shown.height} @ {shown.resolution:.2f} m)")
     axes[0].set_xlabel("x [m]")
     axes[0].set_ylabel("y [m]")
     ax = axes[1]
@@ -72,7 +79,8 @@ def render_mission(path: str, occ: OccupancyMap, traces: Dict[str, RobotTrace],
             ax.plot(*trace.start, "o", color=colour, markersize=8, markeredgecolor="k")
         for goal in trace.goals:
             ax.plot(*goal, "*", color=colour, markersize=14, markeredgecolor="k")
-    ax.set_title("plans (dashed), driven paths (solid)")
+    ax.set_title(("second capture's map: " if first_map is not None else "")
+                 + ("plans (dashed), driven (solid)" if first_map is not None else "plans (dashed), driven paths (solid)"))
     ax.set_xlabel("x [m]")
     if traces:
         ax.legend(loc="lower right", fontsize=8)

@@ -259,10 +259,13 @@ def crop_to_known(occ: OccupancyMap, margin_m: float = 0.5) -> OccupancyMap:
     return OccupancyMap(occ.data[r0:r1, c0:c1].copy(), occ.resolution, origin, occ.spec)
 
 def write_outputs(out_dir: str, summary: Mapping[str, Any], occ: OccupancyMap,
-                  traces: Mapping[str, RobotTrace], image: np.ndarray) -> Tuple[str, str]:
-    """``summary.json`` and ``mission.png`` into ``out_dir`` (each atomically); returns both paths."""
+                  traces: Mapping[str, RobotTrace], image: np.ndarray,
+                  first_map: Optional[OccupancyMap] = None) -> Tuple[str, str]:
+    """``summary.json`` and ``mission.png`` into ``out_dir`` (each atomically); returns both paths.
+    ``first_map``: the map a later capture replaced (shown beside the final one)."""
     png = render_mission(os.path.join(out_dir, MISSION_PNG), crop_to_known(occ), dict(traces), image,
-                         title=headline(summary))
+                         title=headline(summary),
+                         first_map=crop_to_known(first_map) if first_map is not None else None)
     path = os.path.join(out_dir, SUMMARY_JSON)
     atomic_write_text(path, json.dumps(summary, indent=2, default=_json_default) + "\n")
     return path, png

@@ -278,6 +278,15 @@ class StackRun:
 
         return msg_to_occupancy_map(self.recorder.last_map)
 
+    def first_served_map(self) -> Optional[OccupancyMap]:
+        """--uav: the map of the first capture, where a second one replaced it; else None."""
+        first = getattr(self, "first_map", None)
+        if first is None or self.recorder is None or self.recorder.map_count < 2:
+            return None
+        from nimblenav.ros.msg_conv import msg_to_occupancy_map
+
+        return msg_to_occupancy_map(first)
+
     def uav_record(self, final: Optional[OccupancyMap]) -> Dict[str, Any]:
         """The summary's ``uav``: the flight, the poses from the picture, both maps (as PNGs) against the truth."""
         from nimblenav.ros.msg_conv import msg_to_occupancy_map
@@ -380,7 +389,8 @@ def run_stack(opts: DemoOptions, prepared: Prepared, timings: Dict[str, float], 
     summary["ros_master_uri"] = stack.env["ROS_MASTER_URI"]  # the demo's own master (stopped by now)
     summary["logs"] = stack.logs
     traces = build_traces(prepared.plans, recordings, stack.mission_summary)
-    summary_path, png = write_outputs(opts.out, summary, final or prepared.occ, traces, prepared.image)
+    summary_path, png = write_outputs(opts.out, summary, final or prepared.occ, traces, prepared.image,
+                                      stack.first_served_map())
     report(summary, summary_path, png, timings["total"])
     return int(summary["exit_code"])
 

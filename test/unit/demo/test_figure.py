@@ -25,3 +25,13 @@ def test_render_writes_a_png_with_the_paths_drawn(tmp_path):
 def test_path_length():
     assert path_length([(0, 0), (3, 4), (3, 5)]) == 6.0
     assert path_length([(1, 1)]) == 0.0
+
+
+def test_a_replaced_map_is_shown_beside_the_final_one(tmp_path):
+    first = OccupancyMap(np.zeros((40, 60), np.int8), 0.05)
+    final = OccupancyMap(first.data.copy(), 0.05)
+    final.data[10:20, 20:30] = 100  # the new obstacle
+    plain = np.asarray(Image.open(render_mission(str(tmp_path / "a.png"), final, {})))
+    both = np.asarray(Image.open(render_mission(str(tmp_path / "b.png"), final, {}, first_map=first)))
+    assert plain.shape == both.shape
+    assert (plain != both).any()  # the left panel shows the first map, without the obstacle
