@@ -79,8 +79,8 @@ def render_mission(path: str, occ: OccupancyMap, traces: Dict[str, RobotTrace],
             ax.plot(*trace.start, "o", color=colour, markersize=8, markeredgecolor="k")
         for goal in trace.goals:
             ax.plot(*goal, "*", color=colour, markersize=14, markeredgecolor="k")
-    ax.set_title(("second capture's map: " if first_map is not None else "")
-                 + ("plans (dashed), driven (solid)" if first_map is not None else "plans (dashed), driven paths (solid)"))
+    ax.set_title("second capture's map: plans (dashed), driven (solid)" if first_map is not None
+                 else "plans (dashed), driven paths (solid)")
     ax.set_xlabel("x [m]")
     if traces:
         ax.legend(loc="lower right", fontsize=8)
