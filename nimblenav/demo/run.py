@@ -34,7 +34,7 @@ import sys
 import time
 import xml.dom.minidom
 import xml.etree.ElementTree as ET
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import yaml
 
@@ -145,6 +145,8 @@ class StackRun:
         self.flight: Any = None  # nimblenav.ros.demo_observer.Flight with --uav
         self.flight_plan: Optional[FlightPlan] = None
         self.updated = False  # --uav: the second capture was taken
+        self.first_map: Optional[OccupancyMap] = None  # --uav: the map made of the first capture
+        self.obstacle_xy: Optional[Tuple[float, float]] = None  # --uav: where the new obstacle went
 
     @property
     def summary_path(self) -> str:
@@ -194,12 +196,11 @@ class StackRun:
         limit = self.opts.startup_timeout
         self.flight.take_off(self.flight_plan.altitude_m, limit, self.launch.dead)
         self.flight.capture(limit, self.launch.dead)
-        self.first_map = self.recorder.last_map
         from nimblenav.ros.msg_conv import msg_to_occupancy_map
 
+        first = self.first_map = msg_to_occupancy_map(self.recorder.last_map)
         try:
-            self.prepared, self.opts, spots = plan_on_capture(msg_to_occupancy_map(self.first_map), self.prepared,
-                                                             self.opts)
+            self.prepared, self.opts, spots = plan_on_capture(first, self.prepared, self.opts)
         except NoRoomError as exc:
             raise StackError(f"the map made of the capture has no room for the mission: {exc}") from None
         self.flight_plan = dataclasses.replace(self.flight_plan, obstacle_spots=tuple(spots))
@@ -280,23 +281,16 @@ class StackRun:
 
     def first_served_map(self) -> Optional[OccupancyMap]:
         """--uav: the map of the first capture, where a second one replaced it; else None."""
-        first = getattr(self, "first_map", None)
-        if first is None or self.recorder is None or self.recorder.map_count < 2:
+        if self.recorder is None or self.recorder.map_count < 2:
             return None
-        from nimblenav.ros.msg_conv import msg_to_occupancy_map
-
-        return msg_to_occupancy_map(first)
+        return self.first_map
 
     def uav_record(self, final: Optional[OccupancyMap]) -> Dict[str, Any]:
         """The summary's ``uav``: the flight, the poses from the picture, both maps (as PNGs) against the truth."""
-        from nimblenav.ros.msg_conv import msg_to_occupancy_map
-
         record = dict(self.flight.record())
-        spot = getattr(self, "obstacle_xy", None)
-        record["obstacle_xy"] = list(spot) if spot else None
+        record["obstacle_xy"] = list(self.obstacle_xy) if self.obstacle_xy else None
         record["maps_served"] = self.recorder.map_count
-        first = getattr(self, "first_map", None)
-        for label, occ in (("first", msg_to_occupancy_map(first) if first is not None else None), ("final", final)):
+        for label, occ in (("first", self.first_map), ("final", final)):
             if occ is not None:
                 path = os.path.join(self.opts.out, f"map_{label}.png")
                 write_png(path, grid_to_pgm_pixels(occ.data))

@@ -16,7 +16,7 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 from nimblenav.fleet import load_robots
-from nimblenav.ros.msg_conv import grid_from_msg, quaternion_to_yaw
+from nimblenav.ros.msg_conv import grid_from_msg, msg_to_occupancy_map, quaternion_to_yaw
 
 PKG = "nimblenav"
 T = TypeVar("T")
@@ -88,9 +88,7 @@ class UavLoop(unittest.TestCase):
             self.assertLess(math.hypot(p.position.x - r.x, p.position.y - r.y), 0.08, r.name)
             self.assertLess(abs(math.remainder(quaternion_to_yaw(p.orientation) - r.yaw, 2 * math.pi)), 0.2, r.name)
             # and its cell is free: the markers are robots, not obstacles
-            col = int((r.x - first.info.origin.position.x) / first.info.resolution)
-            row = int((r.y - first.info.origin.position.y) / first.info.resolution)
-            self.assertEqual(grid[row, col], 0, f"{r.name}'s cell")
+            self.assertEqual(grid[msg_to_occupancy_map(first).world_to_cell(r.x, r.y)], 0, f"{r.name}'s cell")
 
         # every robot's global costmap took the map
         for r in self.robots:
@@ -107,15 +105,13 @@ class UavLoop(unittest.TestCase):
         time.sleep(1.0)  # a frame or two with the obstacle
         costmaps_before = {n: len(c) for n, c in self.costmaps.items()}
         second = self.capture(len(self.maps))
-        col = int((target[0] - second.info.origin.position.x) / second.info.resolution)
-        row = int((target[1] - second.info.origin.position.y) / second.info.resolution)
-        self.assertEqual(grid_from_msg(second)[row, col], 100, "the new obstacle in the new map")
+        cell = msg_to_occupancy_map(second).world_to_cell(*target)
+        self.assertEqual(grid_from_msg(second)[cell], 100, "the new obstacle in the new map")
         for r in self.robots:
             cm = self.wait_for(lambda n=r.name: len(self.costmaps[n]) > costmaps_before[n] and self.costmaps[n][-1],
                                30.0, f"{r.name}'s costmap after the second capture")
-            ccol = int((target[0] - cm.info.origin.position.x) / cm.info.resolution)
-            crow = int((target[1] - cm.info.origin.position.y) / cm.info.resolution)
-            self.wait_for(lambda n=r.name, c=ccol, w=crow: grid_from_msg(self.costmaps[n][-1])[w, c] >= 99, 20.0,
+            ccell = msg_to_occupancy_map(cm).world_to_cell(*target)
+            self.wait_for(lambda n=r.name, c=ccell: grid_from_msg(self.costmaps[n][-1])[c] >= 99, 20.0,
                           f"the obstacle lethal in {r.name}'s costmap")
 
     def free_spot(self, grid: np.ndarray, msg: OccupancyGrid) -> Tuple[float, float]:
