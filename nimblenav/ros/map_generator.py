@@ -78,7 +78,7 @@ import dataclasses
 import math
 import threading
 from dataclasses import dataclass
-from typing import Any, Callable, Optional, Tuple
+from typing import Any, Callable, Dict, Optional, Tuple
 
 import rospy
 from nav_msgs.msg import OccupancyGrid
@@ -95,7 +95,6 @@ from nimblenav.mapping.budget import (
 )
 from nimblenav.mapping.generator import (
     CONTROLLED_OPTIONS,
-    DEFAULT_WORK_PX_PER_CELL,
     GeneratedMap,
     GeneratorConfig,
     controlled_params,
@@ -133,25 +132,37 @@ def _origin_param(value: Any) -> Any:
     return str(value)
 
 
+def placement_params(ns: str = "~") -> Dict[str, Any]:
+    """The scale and placement parameters under ``ns`` (this node's names, GeneratorConfig's
+    defaults) as GeneratorConfig keyword arguments: read one way by the map generator and by
+    whoever must place image points on its map (``marker_localizer ~generator_ns``)."""
+    prefix = ns if ns.endswith(("/", "~")) else ns + "/"
+    d = {f.name: f.default for f in dataclasses.fields(GeneratorConfig)}
+
+    def p(name: str, default: Any) -> Any:
+        return rospy.get_param(prefix + name, default)
+
+    height, width = d["canvas_cells"]
+    return {"scale": str(p("scale", d["scale"])), "robot_size_m": float(p("robot_size", d["robot_size_m"])),
+            "resolution": float(p("resolution", d["resolution"])),
+            "canvas_cells": (int(p("canvas_height", height)), int(p("canvas_width", width))),
+            "fit": str(p("fit", d["fit"])), "yaw": float(p("yaw", d["yaw"])),
+            "origin": _origin_param(p("origin", d["origin"])),
+            "work_px_per_cell": float(p("work_px_per_cell", d["work_px_per_cell"]))}
+
+
 def load_config() -> NodeConfig:
     """Read every ``~`` parameter (see the module docstring); raises ValueError if one is bad."""
     p = rospy.get_param
     generator = GeneratorConfig(
         method=str(p("~method", "controlled")),
         checkpoint=str(p("~checkpoint", "")) or None,
-        scale=str(p("~scale", "auto")),
-        robot_size_m=float(p("~robot_size", 0.178)),
-        resolution=float(p("~resolution", 0.05)),
-        canvas_cells=(int(p("~canvas_height", 384)), int(p("~canvas_width", 384))),
-        fit=str(p("~fit", "error")),
-        yaw=float(p("~yaw", 0.0)),
-        origin=_origin_param(p("~origin", "centre")),
+        **placement_params("~"),
         free_fraction=float(p("~free_fraction", 0.9)),
         clear_robot=bool(p("~clear_robot", True)),
         clear_markers=as_bool(p("~clear_markers", False), "~clear_markers"),
         fast=bool(p("~fast", False)),
         image_format=str(p("~image_format", "pgm")),
-        work_px_per_cell=float(p("~work_px_per_cell", DEFAULT_WORK_PX_PER_CELL)),
         # Only the parameters that are set: the rest keep ControlledParams' defaults.
         controlled=controlled_params({name: p("~" + name) for name in CONTROLLED_OPTIONS
                                       if rospy.has_param("~" + name)}),

@@ -57,7 +57,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from nimblenav.fleet.robot import FleetError, Robot, robot_rgb
 from nimblenav.fleet.robots_file import parse_robots
-from nimblenav.mapping.generator import DEFAULT_WORK_PX_PER_CELL, GeneratorConfig, load_image
+from nimblenav.mapping.generator import GeneratorConfig, load_image
 from nimblenav.mapping.robot_markers import (
     DEFAULT_HUE_TOLERANCE_DEG,
     DEFAULT_MAX_DISTANCE_M,
@@ -70,6 +70,7 @@ from nimblenav.mapping.robot_markers import (
     marker_poses,
     match_markers,
 )
+from nimblenav.ros.map_generator import placement_params
 from nimblenav.ros.msg_conv import image_from_compressed_msg, image_from_msg, set_pose2d
 from nimblenav.ros.set_initial_pose import RVIZ_YAW_STD, initial_pose_msg, initialpose_topic
 from nimblenav.validators import as_bool
@@ -104,28 +105,10 @@ class NodeConfig:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
 
 
-def _origin_param(value: Any) -> Any:
-    return tuple(float(v) for v in value) if isinstance(value, (list, tuple)) else str(value)
-
-
 def generator_config(ns: str = "~") -> GeneratorConfig:
     """map_generator's scale and placement parameters (same names, same defaults) under ``ns``."""
-    prefix = ns if ns.endswith(("/", "~")) else ns + "/"
-
-    def p(name: str, default: Any) -> Any:
-        return rospy.get_param(prefix + name, default)
-
-    return GeneratorConfig(
-        method="mask",  # no segmentation here: only the transform is used
-        scale=str(p("scale", "auto")),
-        robot_size_m=float(p("robot_size", 0.178)),
-        resolution=float(p("resolution", 0.05)),
-        canvas_cells=(int(p("canvas_height", 384)), int(p("canvas_width", 384))),
-        fit=str(p("fit", "error")),
-        yaw=float(p("yaw", 0.0)),
-        origin=_origin_param(p("origin", "centre")),
-        work_px_per_cell=float(p("work_px_per_cell", DEFAULT_WORK_PX_PER_CELL)),
-    )
+    return GeneratorConfig(method="mask",  # no segmentation here: only the transform is used
+                           **placement_params(ns))
 
 
 def load_config() -> NodeConfig:
