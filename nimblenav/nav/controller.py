@@ -35,12 +35,14 @@ from dataclasses import dataclass, field
 from typing import List, Optional, Tuple
 
 import numpy as np
-from skimage.graph import MCP
 
+from nimblenav.compiled import enabled
 from nimblenav.nav import footprint as fpk
 from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, Costmap, inflation_cost
+from nimblenav.nav.distance_field import distance_fields
 from nimblenav.nav.geometry import Pose2D, shortest_angular_distance
 from nimblenav.nav.params import TrajectoryPlannerParams
+from nimblenav.nav.rollout_cost import rollout_terms
 
 STOPPED_VEL = 1e-2  # base_local_planner's rot/trans stopped velocity
 # step cost (cells) of the distance fields where the footprint's sides would not clear (see _step_costs)
@@ -60,20 +62,23 @@ class ControlResult:
     local_plan: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
-def footprint_cost(costmap: Costmap, poses: np.ndarray, footprint: Optional[np.ndarray] = None) -> np.ndarray:
+def footprint_cost(costmap: Costmap, poses: np.ndarray, footprint: Optional[np.ndarray] = None,
+                   grid: Optional[np.ndarray] = None) -> np.ndarray:
     """CostmapModel::footprintCost at each of (N, 3) poses: -1 where illegal, else the worst cost.
 
     The footprint kernel's ``footprint.footprint_cost`` on ``costmap``: a polygon is illegal when
     its outline (its cells exactly, a corner clip included) crosses a lethal or unknown cell, or its
     centre is off the map; a legal one scores the worst cell under its outline or centre; fewer
     than 3 points is a circle (the centre cell). ``footprint`` replaces the costmap's (padded)
-    polygon, e.g. by the unpadded body. Sampling the outline instead once let the padded footprint
+    polygon, e.g. by the unpadded body; ``grid`` is ``costmap.costs`` already padded
+    (``footprint.padded_grid``), else they are padded here. Sampling the outline instead once let the padded footprint
     over a lethal wall tip it only clipped and, a centimetre later, made the same motion illegal,
     wedging the robot (issue 7).
     """
     fp = costmap.footprint if footprint is None else footprint
     # padded afresh: the costs may have been changed in place since the costmap's last update
-    return fpk.footprint_cost(fpk.padded_grid(costmap.costs), costmap.origin, costmap.resolution, poses, fp)
+    grid = fpk.padded_grid(costmap.costs) if grid is None else grid
+    return fpk.footprint_cost(grid, costmap.origin, costmap.resolution, poses, fp)
 
 
 def _body(costmap: Costmap) -> np.ndarray:
@@ -143,6 +148,7 @@ class TrajectoryPlanner:
         self.rotating_left = self.rotating_right = False
         self.prev_xy = (0.0, 0.0)
         self._check_fp: Optional[np.ndarray] = None  # footprint the rollouts are checked with (None: padded)
+        self._grid: Optional[np.ndarray] = None  # this cycle's padded costs (padded once a cycle)
 
     def set_plan(self, plan: np.ndarray) -> bool:
         """Take a new global plan (N, 3) in the global frame; clears the goal latch (setPlan)."""
@@ -218,23 +224,11 @@ class TrajectoryPlanner:
     def _distance_fields(weights: np.ndarray, *seed_sets: np.ndarray) -> List[np.ndarray]:
         """4-connected distances (cells, weighted by ``weights``) from each set of ``(row, col)`` seeds.
 
-        Unreachable or blocked (``inf`` weight) = inf. One MCP serves every set (its set-up costs as
-        much as a search on the local window, and the path and goal fields share the grid).
+        Unreachable or blocked (``inf`` weight) = inf; MapGrid starts seeds at 0 (seeds share one
+        weight but for the fallback of _best_trajectory, where the cheapest stands for all). The
+        compiled Dijkstra or scikit-image's MCP: ``distance_field.distance_fields``.
         """
-        mcp: Optional[MCP] = None
-        out = []
-        for seeds in seed_sets:
-            starts = [tuple(s) for s in seeds if np.isfinite(weights[s[0], s[1]])]
-            if not starts:
-                out.append(np.full(weights.shape, np.inf))
-                continue
-            if mcp is None:
-                mcp = MCP(weights, fully_connected=False)
-            cum, _ = mcp.find_costs(starts)
-            # MCP counts the seed cell's own cost; MapGrid starts seeds at 0 (seeds share one weight
-            # but for the fallback of _best_trajectory, where the cheapest stands for all)
-            out.append(cum - min(weights[s] for s in starts))
-        return out
+        return distance_fields(weights, *seed_sets)
 
     # ------------------------------------------------------------------ main entry
     def compute(self, costmap: Costmap, robot: Pose2D, velocity: Tuple[float, float],
@@ -339,15 +333,36 @@ class TrajectoryPlanner:
         return np.stack((x, y, th), axis=2)
 
     def _score(self, costmap: Costmap, trajs: np.ndarray, path_f: np.ndarray, goal_f: np.ndarray) -> np.ndarray:
-        """Costs of (K, N, 3) rollouts: -1 illegal, -2 impossible, else the weighted sum."""
+        """Costs of (K, N, 3) rollouts: -1 illegal, -2 impossible, else the weighted sum.
+
+        Compiled: ``rollout_cost.rollout_terms`` (each rollout up to its first illegal pose); else
+        numpy over every pose at once. Both give the same terms, combined here by the same lines.
+        """
         p = self.params
+        grid = self._grid if self._grid is not None else fpk.padded_grid(costmap.costs)
+        if enabled():
+            fp = costmap.footprint if self._check_fp is None else self._check_fp
+            illegal, impossible, occ, end_pd, end_gd = rollout_terms(
+                grid, costmap.costs, costmap.origin, costmap.resolution, trajs, fp, path_f, goal_f)
+        else:
+            illegal, impossible, occ, end_pd, end_gd = self._score_terms(costmap, grid, trajs, path_f, goal_f)
+        scale = costmap.resolution if p.meter_scoring else 1.0
+        with np.errstate(invalid="ignore"):
+            cost = (p.path_distance_bias * scale * end_pd + p.goal_distance_bias * scale * end_gd
+                    + p.occdist_scale * occ)
+        cost = np.where(impossible, -2.0, cost)
+        return np.where(illegal, -1.0, cost)
+
+    def _score_terms(self, costmap: Costmap, grid: np.ndarray, trajs: np.ndarray, path_f: np.ndarray,
+                     goal_f: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The numpy path of ``rollout_cost.rollout_terms``: (illegal, impossible, occ, end path, end goal)."""
         k, n, _ = trajs.shape
         flat = trajs.reshape(-1, 3)
         # a pose repeating its predecessor (an arc's padding) has its predecessor's footprint cost;
         # 0 there leaves every row's max and its "any illegal" unchanged (pose 0 is always distinct)
         distinct = _distinct(trajs)
         fp = np.zeros((k, n), dtype=np.int32)
-        fp[distinct] = footprint_cost(costmap, trajs[distinct], self._check_fp)
+        fp[distinct] = footprint_cost(costmap, trajs[distinct], self._check_fp, grid)
         mx, my, inside = costmap.world_to_cells(flat[:, :2])
         inside = inside.reshape(k, n)
         mxc = np.clip(mx, 0, costmap.width - 1).reshape(k, n)
@@ -357,12 +372,7 @@ class TrajectoryPlanner:
         gd = goal_f[myc, mxc]
         impossible = (~np.isfinite(pd) | ~np.isfinite(gd)).any(axis=1)
         occ = np.maximum(fp, costmap.costs[myc, mxc].astype(np.int32)).max(axis=1)
-        scale = costmap.resolution if p.meter_scoring else 1.0
-        with np.errstate(invalid="ignore"):
-            cost = (p.path_distance_bias * scale * pd[:, -1] + p.goal_distance_bias * scale * gd[:, -1]
-                    + p.occdist_scale * occ)
-        cost = np.where(impossible, -2.0, cost)
-        return np.where(illegal, -1.0, cost)
+        return illegal, impossible, occ, pd[:, -1], gd[:, -1]
 
     def _pick_avoiding_dead_ends(self, costmap: Costmap, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray,
                                  costs: np.ndarray) -> Optional[int]:
@@ -389,7 +399,7 @@ class TrajectoryPlanner:
             traj = self._rollout(robot, vxs[i:i + 1], vths[i:i + 1], sim_time=t)[0]
             # the first sim_time of the arc is the rollout already found legal
             traj = traj[int(len(traj) * p.sim_time / t):]
-            if not (footprint_cost(costmap, traj, self._check_fp) < 0).any():
+            if not (footprint_cost(costmap, traj, self._check_fp, self._grid) < 0).any():
                 return int(i)
         return int(order[0])
 
@@ -407,7 +417,8 @@ class TrajectoryPlanner:
         # rollouts are then checked with the unpadded body (the padding is the margin being used
         # up): a motion that keeps the body clear is legal. If the body itself touches, nothing is.
         self._check_fp = None
-        if footprint_cost(costmap, np.array([robot]))[0] < 0:
+        self._grid = fpk.padded_grid(costmap.costs)
+        if footprint_cost(costmap, np.array([robot]), grid=self._grid)[0] < 0:
             self._check_fp = _body(costmap)
         vx_s, vth_s, min_vth, max_vth = self._velocity_window(vx, vth, dist_goal)
         best_cost, best = -1.0, None
@@ -542,7 +553,7 @@ class TrajectoryPlanner:
         if bcost < 0:
             n = btraj.shape[1]
             k = min(n, int(math.ceil(2.0 * p.sim_period / (p.sim_time / n))) + 1)
-            if (footprint_cost(costmap, btraj[0, :k], self._check_fp) < 0).any():
+            if (footprint_cost(costmap, btraj[0, :k], self._check_fp, self._grid) < 0).any():
                 return ControlResult(ok=False, reason="No valid trajectory: every motion would collide.",
                                      local_plan=plan)
         if not self.escaping:

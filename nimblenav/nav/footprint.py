@@ -35,6 +35,7 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 import numpy.typing as npt
 
+from nimblenav.compiled import enabled, jit, register_warm_up
 from nimblenav.nav.cost_values import INSCRIBED_INFLATED_OBSTACLE, LETHAL_OBSTACLE, NO_INFORMATION
 
 # cells between consecutive outline points: below one, so they are at most one cell apart in x and y
@@ -248,8 +249,16 @@ def footprint_cost(grid: np.ndarray, origin: Sequence[float], resolution: float,
     centre: np.ndarray = flat.take(_padded_index(cx, cy, w2, h2))
     if len(fp) < 3:
         return np.where(centre >= INSCRIBED_INFLATED_OBSTACLE, -1, centre.astype(np.int32)).astype(np.int32)
-    inside = (cx >= 0) & (cx < w2 - 2) & (cy >= 0) & (cy < h2 - 2)
     outline = outline_points(fp, OUTLINE_SPACING * resolution)
+    if enabled():
+        # the trigonometry stays numpy's (SIMD builds may differ from libm's in the last bit), so
+        # both paths read bit-identical cell coordinates; the rest is the kernel's plain arithmetic
+        out = np.empty(len(poses), dtype=np.int32)
+        _outline_cost_kernel(flat, w2, h2, poses, np.cos(poses[:, 2]), np.sin(poses[:, 2]),
+                             np.ascontiguousarray(outline[:, 0]) * inv, np.ascontiguousarray(outline[:, 1]) * inv,
+                             float(origin[0]), float(origin[1]), inv, out)
+        return out
+    inside = (cx >= 0) & (cx < w2 - 2) & (cy >= 0) & (cy < h2 - 2)
     worst = np.empty(len(poses), dtype=np.uint8)
     # in blocks of poses, through scratch arrays allocated once: the working set stays in the CPU
     # cache and no block pays the allocator (fresh pages) for its temporaries; 3-4x faster
@@ -296,3 +305,65 @@ def _outline_worst(flat: np.ndarray, w2: int, h2: int, poses: np.ndarray, outlin
     flat.take(cell, out=cost, mode="clip")  # (indices in range: clip mode only skips a buffered copy)
     np.max(cost, axis=0, out=out)
     np.maximum(out, flat.take(corner, out=cost[1:], mode="clip").max(axis=0), out=out)
+
+
+@jit
+def pose_outline_cost(flat: np.ndarray, w2: int, h2: int, x: float, y: float, c: float, s: float,
+                      ux: np.ndarray, uy: np.ndarray, ox: float, oy: float,
+                      inv: float) -> int:  # pragma: no cover - compiled (its Python twin is tested)
+    """The compiled ``footprint_cost`` of a polygon at one pose ``(x, y)`` with yaw cosine/sine ``c``/``s``.
+
+    ``_cell_coords`` + ``_outline_worst`` + the final reduction, one outline point at a time, each
+    float operation in the numpy path's order (so every cell is the same); it stops at the first
+    lethal or unknown cell (the pose is illegal whatever else it crosses). ``flat``: the padded
+    grid (``padded_grid``, h2 x w2) raveled; ``ux``, ``uy``: the closed outline in cells. Returns
+    -1 or the worst cost. A kernel for other kernels (the controller's rollout cost) too.
+    """
+    cx = (x - ox) * inv
+    cy = (y - oy) * inv
+    if not (cx >= 0 and cx < w2 - 2 and cy >= 0 and cy < h2 - 2):
+        return -1
+    centre = int(flat[(int(np.floor(cy)) + 1) * w2 + int(np.floor(cx)) + 1])
+    bx, by = cx + 1.0, cy + 1.0  # the padded grid's frame, as _cell_coords
+    xmax, ymax = w2 - 1e-6, h2 - 1e-6
+    worst = 0
+    px = py = 0.0
+    pix = piy = 0
+    for i in range(ux.shape[0]):
+        fx = min(max(c * ux[i] - s * uy[i] + bx, 0.0), xmax)
+        fy = min(max(s * ux[i] + c * uy[i] + by, 0.0), ymax)
+        ixf, iyf = np.floor(fx), np.floor(fy)  # (np.floor: a float, as numpy's)
+        ix, iy = int(ixf), int(iyf)
+        worst = max(worst, int(flat[iy * w2 + ix]))
+        if i > 0:
+            # the corner cell between points i - 1 and i (_corner_beside); a vertical step
+            # (0/0 or x/0 there: NaN or inf) never picks the cell beside
+            dx = fx - px
+            beside = False
+            if dx != 0.0:
+                t = (max(float(pix), ixf) - px) / dx
+                beside = np.floor((fy - py) * t + py) == float(piy)
+            worst = max(worst, int(flat[piy * w2 + ix] if beside else flat[iy * w2 + pix]))
+        if worst >= LETHAL_OBSTACLE:
+            return -1
+        px, py, pix, piy = fx, fy, ix, iy
+    return max(worst, centre)
+
+
+@jit
+def _outline_cost_kernel(flat: np.ndarray, w2: int, h2: int, poses: np.ndarray, cos_t: np.ndarray,
+                         sin_t: np.ndarray, ux: np.ndarray, uy: np.ndarray, ox: float, oy: float, inv: float,
+                         out: np.ndarray) -> None:  # pragma: no cover - compiled (its Python twin is tested)
+    """``out`` (N,) int32 = ``pose_outline_cost`` at each of (N, 3) poses (``cos_t``, ``sin_t`` of their yaws)."""
+    for n in range(poses.shape[0]):
+        out[n] = pose_outline_cost(flat, w2, h2, float(poses[n, 0]), float(poses[n, 1]), float(cos_t[n]),
+                                   float(sin_t[n]), ux, uy, ox, oy, inv)
+
+
+def _warm_up() -> None:
+    """Compile (or load) the kernel on the argument types ``footprint_cost`` passes."""
+    footprint_cost(padded_grid(np.zeros((4, 4), np.uint8)), (0.0, 0.0), 0.05, np.array([[0.1, 0.1, 0.0]]),
+                   np.array([[-0.02, -0.02], [-0.02, 0.02], [0.02, 0.02], [0.02, -0.02]]))
+
+
+register_warm_up("footprint.outline_cost", _warm_up)

@@ -1,0 +1,140 @@
+"""4-connected weighted distance fields over a grid (the controller's MapGrid fields), two paths.
+
+``distance_fields(weights, *seed_sets)``: for each set of ``(row, col)`` seeds, the cheapest sum of
+cell weights along a 4-connected path from a seed to every cell, the seed's own weight counted
+(scikit-image ``MCP``'s convention, which the numpy path uses); ``inf`` weights block. The
+compiled path is a Dijkstra over a binary heap in plain loops (:mod:`nimblenav.compiled`). Both
+find the minimum over the same path sums, each summed seed-first, so their fields are identical
+(with the controller's weights, small integers, every sum is exact anyway).
+
+Speed (3 x 3 m local window at 0.05 m, 60 x 60 cells, two fields a cycle; median, 2-core AMD EPYC,
+AVX2): MCP about 1 ms, the compiled Dijkstra about 0.1 ms.
+"""
+from __future__ import annotations
+
+from typing import List, Optional
+
+import numpy as np
+from skimage.graph import MCP
+
+from nimblenav.compiled import enabled, jit, register_warm_up
+
+
+def distance_fields(weights: np.ndarray, *seed_sets: np.ndarray) -> List[np.ndarray]:
+    """4-connected path costs (float64, ``weights``' shape) from each set of ``(row, col)`` seeds.
+
+    Unreachable or blocked (``inf`` weight) = inf. The field's zero is the cheapest seed's weight
+    (subtracted: MapGrid starts its seeds at 0). A set without a finite seed gives all inf.
+    """
+    weights = np.ascontiguousarray(weights, dtype=float)
+    out = []
+    mcp: Optional[MCP] = None
+    for seeds in seed_sets:
+        seeds = np.asarray(seeds, dtype=np.int64).reshape(-1, 2)
+        seeds = seeds[np.isfinite(weights[seeds[:, 0], seeds[:, 1]])]
+        if len(seeds) == 0:
+            out.append(np.full(weights.shape, np.inf))
+            continue
+        if enabled():
+            cum = np.empty(weights.shape)
+            _dijkstra4_kernel(weights, seeds, cum)
+        else:
+            if mcp is None:  # one MCP for every set: its set-up costs as much as a search here
+                mcp = MCP(weights, fully_connected=False)
+            cum, _ = mcp.find_costs([tuple(s) for s in seeds.tolist()])
+        out.append(cum - weights[seeds[:, 0], seeds[:, 1]].min())
+    return out
+
+
+@jit
+def _heap_push(keys: np.ndarray, vals: np.ndarray, size: int, key: float,
+               val: int) -> int:  # pragma: no cover - compiled
+    """Push (key, val) on the binary min-heap of ``size`` entries; returns the new size."""
+    j = size
+    while j > 0:
+        parent = (j - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[j], vals[j] = keys[parent], vals[parent]
+        j = parent
+    keys[j], vals[j] = key, val
+    return size + 1
+
+
+@jit
+def _heap_pop(keys: np.ndarray, vals: np.ndarray, size: int) -> int:  # pragma: no cover - compiled
+    """Drop the root (read it first) of the binary min-heap of ``size`` entries; returns the new size."""
+    size -= 1
+    key, val = keys[size], vals[size]
+    j = 0
+    while True:
+        child = 2 * j + 1
+        if child >= size:
+            break
+        if child + 1 < size and keys[child + 1] < keys[child]:
+            child += 1
+        if keys[child] >= key:
+            break
+        keys[j], vals[j] = keys[child], vals[child]
+        j = child
+    keys[j], vals[j] = key, val
+    return size
+
+
+@jit
+def _neighbour(u: int, step: int, h: int, w: int) -> int:  # pragma: no cover - compiled
+    """Flat index of cell ``u``'s 4-neighbour ``step`` (up, down, left, right), -1 off the grid."""
+    r, c = u // w, u % w
+    if step == 0:
+        return u - w if r > 0 else -1
+    if step == 1:
+        return u + w if r < h - 1 else -1
+    if step == 2:
+        return u - 1 if c > 0 else -1
+    return u + 1 if c < w - 1 else -1
+
+
+@jit
+def _dijkstra4_kernel(weights: np.ndarray, seeds: np.ndarray,
+                      cum: np.ndarray) -> None:  # pragma: no cover - compiled (its numpy twin is MCP)
+    """``cum`` = MCP's cumulative costs from ``seeds`` ((K, 2) finite-weight rows, cols) over ``weights``.
+
+    Dijkstra with a binary min-heap of (cost, cell) and lazy deletion: a cell is pushed at most
+    once per improvement, so 4 pushes per cell plus the seeds bound the heap. Negative or infinite
+    weights block (MCP's impassable cells).
+    """
+    h, w = weights.shape
+    flat_w = weights.ravel()
+    dist = cum.ravel()  # a view: cum is C-contiguous
+    dist[:] = np.inf
+    done = np.zeros(h * w, dtype=np.bool_)
+    keys = np.empty(4 * h * w + seeds.shape[0] + 1, dtype=np.float64)
+    vals = np.empty(keys.shape[0], dtype=np.int64)
+    size = 0
+    for k in range(seeds.shape[0]):
+        c = seeds[k, 0] * w + seeds[k, 1]
+        if flat_w[c] < dist[c]:
+            dist[c] = flat_w[c]
+            size = _heap_push(keys, vals, size, dist[c], c)
+    while size > 0:
+        d, u = keys[0], vals[0]
+        size = _heap_pop(keys, vals, size)
+        if done[u] or d > dist[u]:
+            continue
+        done[u] = True
+        for step in range(4):
+            v = _neighbour(u, step, h, w)
+            if v < 0 or done[v] or not (0 <= flat_w[v] < np.inf):
+                continue
+            nd = d + flat_w[v]
+            if nd < dist[v]:
+                dist[v] = nd
+                size = _heap_push(keys, vals, size, nd, v)
+
+
+def _warm_up() -> None:
+    """Compile (or load) the kernel on the argument types ``distance_fields`` passes."""
+    distance_fields(np.ones((3, 3)), np.array([[1, 1]]))
+
+
+register_warm_up("distance_field.dijkstra4", _warm_up)
