@@ -46,6 +46,21 @@ summary="$(catkin_test_results "$WS/build/test_results" 2>&1)" && results_rc=0 |
 echo "$summary" | tail -n 25
 total="$(echo "$summary" | sed -n 's/^Summary: \([0-9]*\) tests.*/\1/p')"
 if [ "$results_rc" -ne 0 ] || [ -z "$total" ] || [ "$total" -eq 0 ]; then
+  # what failed and why (each failure's message: a demo's failure carries the tail of its log),
+  # so a CI log that shows only this output still tells the cause
+  python - "$WS/build/test_results" <<'PY' || true
+import glob, os, sys, xml.etree.ElementTree as ET
+for path in sorted(glob.glob(os.path.join(sys.argv[1], "*", "*.xml"))):
+    try:
+        cases = ET.parse(path).getroot().iter("testcase")
+    except ET.ParseError as exc:
+        print(f"--- {os.path.basename(path)}: unreadable ({exc})")
+        continue
+    for case in cases:
+        for bad in list(case.findall("failure")) + list(case.findall("error")):
+            text = (bad.get("message") or "") + "\n" + (bad.text or "")
+            print(f"--- {os.path.basename(path)} {case.get('name')}: {bad.tag}\n{text.strip()[-6000:]}")
+PY
   echo "rostest suites failed or ran no test (log: $WS/run_tests.log)"
   exit 1
 fi
