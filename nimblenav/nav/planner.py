@@ -32,9 +32,9 @@ from typing import List, Optional, Tuple, Union
 
 import cv2
 import numpy as np
-from skimage.graph import MCP_Geometric
 
 from nimblenav.nav.costmap import FREE_SPACE, INSCRIBED_INFLATED_OBSTACLE, NO_INFORMATION, Costmap
+from nimblenav.nav.dijkstra import CompiledSearch, make_search, shortest_path
 from nimblenav.nav.params import NavfnParams
 
 COST_NEUTRAL = 50
@@ -90,52 +90,15 @@ def path_cost(cost_grid: np.ndarray, cells: np.ndarray) -> float:
     return float(np.sum(0.5 * (c[:-1] + c[1:]) * step))
 
 
-def _mcp(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, int]) -> Optional[np.ndarray]:
-    """Least-cost 8-connected path start -> goal as (N, 2) [row, col] cells, or None."""
-    if not (np.isfinite(cost_grid[start]) and np.isfinite(cost_grid[goal])):
-        return None
-    mcp = MCP_Geometric(cost_grid, fully_connected=True)
-    # Propagate from the goal as navfn does, stopping as soon as the start is settled.
-    cum, _ = mcp.find_costs([goal], [start], find_all_ends=False)
-    if not np.isfinite(cum[start]):
-        return None
-    # traceback runs from the seed (the goal) to the start: flip it to start -> goal
-    return np.asarray(mcp.traceback(start), dtype=np.int64)[::-1].copy()
-
-
-_IN_PLACE: Optional[bool] = None
-
-
-def _mcp_reads_costs_in_place() -> bool:
-    """Whether ``MCP_Geometric`` reads a Fortran-ordered float64 cost array in place, not a copy.
-
-    scikit-image's ``MCP.__init__`` keeps ``costs.astype(float64, copy=False).ravel('F')``, a view
-    when the array is already Fortran-contiguous float64; writing new costs into that array then
-    re-points the search without rebuilding its shape-only tables (the edge maps), which take
-    about a third of a cold plan. This is probed once per process on a tiny grid (a wall written
-    after construction must block the search) so that a scikit-image that copies makes
-    :class:`GoalSearch` rebuild its MCP on every cost change instead of planning on stale costs.
-    """
-    global _IN_PLACE
-    if _IN_PLACE is None:
-        buf = np.ones((3, 4))  # C order (rows, cols); MCP sees buf.T, Fortran order (cols, rows)
-        mcp = MCP_Geometric(buf.T, fully_connected=True)
-        buf[:, 1] = np.inf  # a wall across every row, written after construction
-        cum, _ = mcp.find_costs([(0, 0)])
-        _IN_PLACE = bool(not np.isfinite(cum[3, 0]) and np.isfinite(cum[0, 2]))
-    return _IN_PLACE
-
-
 class GoalSearch:
     """Dijkstra from a goal on one navfn cost grid, kept so later plans on the same grid reuse it.
 
-    ``MCP_Geometric``'s set-up (its offset and edge tables for the whole array) costs about a third
-    of a cold plan and depends on the grid's shape only, so the object is built once per shape:
-    it reads the costs from this object's own buffer (:attr:`cost_grid`, C order, handed to MCP
-    transposed, which makes it MCP's Fortran-ordered array without a copy) and
-    :meth:`set_costs` writes a changed costmap into that buffer. move_base plans many times on an
-    unchanged costmap too (the ``make_plan`` tolerance rings, replanning at
-    ``planner_frequency``): the last propagation is kept for those.
+    The search (:mod:`nimblenav.nav.dijkstra`: the compiled kernel, or scikit-image's MCP where
+    numba is missing or turned off; ``compiled`` forces one) is built once per shape and reads
+    the costs from this object's own buffer (:attr:`cost_grid`, C order); :meth:`set_costs` writes
+    a changed costmap into that buffer, as navfn keeps its arrays while the size is unchanged.
+    move_base plans many times on an unchanged costmap too (the ``make_plan`` tolerance rings,
+    replanning at ``planner_frequency``): the last propagation is kept for those.
 
     navfn's ``clearRobotCell`` (the robot's own cell costs as free) is applied without touching
     the grid, so the grid, and the search, do not depend on the start: the propagation from the
@@ -143,22 +106,22 @@ class GoalSearch:
     ``start -> n*`` with ``n*`` minimising ``edge(start, n) + D(n)``. That equals the least-cost
     path on the grid with the start cell set to free (an optimal path leaves the start once; a
     ``D(n)`` through the start is never the minimum, since cutting its loop is cheaper). A later
-    start whose neighbours all lie inside the settled region is answered from the same
-    propagation (traceback only).
+    start whose neighbours are all settled (a finite cost is final in both searches) is answered
+    from the same propagation (traceback only).
     """
 
-    def __init__(self, cost_grid: np.ndarray) -> None:
+    def __init__(self, cost_grid: np.ndarray, compiled: Optional[bool] = None) -> None:
         grid = np.asarray(cost_grid, dtype=np.float64)
         if grid.ndim != 2 or grid.size == 0:
             raise ValueError(f"cost_grid must be a non-empty 2-D array, got shape {grid.shape}")
         self._costs = np.array(grid, dtype=np.float64, order="C")  # own copy: callers keep theirs
-        self._mcp = MCP_Geometric(self._costs.T, fully_connected=True)
-        self._in_place = _mcp_reads_costs_in_place()
-        # MCP's offsets are (col, row) steps here; as steps of a flat (row, col) C-order index they
-        # walk its traceback array (see _walk)
-        w = self._costs.shape[1]
-        self._flat_steps = [int(dc) + int(dr) * w for dc, dr in np.asarray(self._mcp.offsets).tolist()]
+        self._search = make_search(self._costs, compiled)
         self._forget()
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the compiled kernel searches (else scikit-image's MCP)."""
+        return isinstance(self._search, CompiledSearch)
 
     @property
     def cost_grid(self) -> np.ndarray:
@@ -173,39 +136,23 @@ class GoalSearch:
                 raise ValueError(f"set_costs needs the shape {self._costs.shape}, got {grid.shape}: "
                                  "build a new GoalSearch for a resized costmap")
             np.copyto(self._costs, grid)
-        if not self._in_place:
-            self._mcp = MCP_Geometric(self._costs.T, fully_connected=True)
+        self._search.costs_changed()
         self._forget()
 
     def _forget(self) -> None:
         self._goal: Optional[Tuple[int, int]] = None
-        self._cum: Optional[np.ndarray] = None
-        self._trace: Optional[np.ndarray] = None  # MCP's traceback offsets, flat (row, col) C order
-        self._settled_below = -math.inf  # cells with cumulative cost < this are final
-        self._settled_cells: set = set()  # the ends of the last propagation (final, at the bound)
+        self._cum: Optional[np.ndarray] = None  # the last propagation's costs (finite: settled, final)
+        self._trace: Optional[np.ndarray] = None  # its traceback (dijkstra's flat contract)
+        self._complete = False  # it ran out of cells (an end unreachable): every reachable cell is settled
+        self._ends: set = set()  # the ends it was run for (settled, or shown unreachable)
 
     def _walk(self, cell: Tuple[int, int]) -> np.ndarray:
         """(N, 2) [row, col] cells from ``cell`` back to the goal along the last propagation's tree.
 
-        It reads the traceback array ``find_costs`` returns (per cell, the offset that reached it);
-        ``MCP.traceback`` does the same walk but builds a tuple per step, about 5x slower on a
-        2000-cell path.
+        ``RuntimeError`` if the walk leaves the tree (``cell`` was never reached).
         """
         assert self._trace is not None
-        w = self._costs.shape[1]
-        trace = self._trace.data  # a memoryview: plain int indexing, no numpy scalar per step
-        steps = self._flat_steps
-        idx = cell[0] * w + cell[1]
-        out = [idx]
-        k = trace[idx]
-        while k >= 0:  # -1 marks the seed (the goal); -2 a cell never reached
-            idx -= steps[k]
-            out.append(idx)
-            k = trace[idx]
-        if k != -1:
-            raise RuntimeError(f"traceback from {cell} left the search tree at flat index {idx}")
-        rows, cols = np.divmod(np.asarray(out, dtype=np.int64), w)
-        return np.column_stack((rows, cols))
+        return self._search.walk(self._trace, cell)
 
     def _neighbours(self, start: Tuple[int, int]) -> List[Tuple[Tuple[int, int], float]]:
         h, w = self._costs.shape
@@ -233,16 +180,14 @@ class GoalSearch:
             return None
         cells = [n for n, _ in nbrs]
         reusable = (self._goal == goal and self._cum is not None
-                    and all(self._cum[n] < self._settled_below or n in self._settled_cells for n in cells))
+                    and (self._complete or all(math.isfinite(self._cum[n]) or n in self._ends for n in cells)))
         if not reusable:
-            # MCP works on the transposed view: its indices are (col, row)
-            cum_t, trace_t = self._mcp.find_costs([goal[::-1]], [n[::-1] for n in cells], find_all_ends=True)
-            cum = cum_t.T  # back to (row, col); views of MCP's arrays, valid until its next search
-            self._goal, self._cum, self._trace = goal, cum, trace_t.T.reshape(-1)
-            reached = [cum[n] for n in cells if np.isfinite(cum[n])]
-            self._settled_below = max(reached) if len(reached) == len(cells) else math.inf
-            self._settled_cells = set(cells)
+            fresh, trace = self._search.run(goal, cells)  # valid until the search's next run
+            self._goal, self._cum, self._trace = goal, fresh, trace
+            self._complete = not all(math.isfinite(fresh[n]) for n in cells)
+            self._ends = set(cells)
         cum = self._cum
+        assert cum is not None
         totals = [cum[n] + 0.5 * (start_cost + self._costs[n]) * step for n, step in nbrs]
         k = int(np.argmin(totals))
         if not np.isfinite(totals[k]):
@@ -267,7 +212,7 @@ def _coarse_corridor(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[
     cs, cg = (start[0] // factor, start[1] // factor), (goal[0] // factor, goal[1] // factor)
     coarse[cs] = cost_grid[start]
     coarse[cg] = cost_grid[goal]
-    cpath = _mcp(coarse, cs, cg)
+    cpath = shortest_path(coarse, cs, cg)
     if cpath is None:
         return None
     cmask = np.zeros((hc, wc), dtype=np.uint8)
@@ -293,7 +238,7 @@ def plan_cells(cost_grid: np.ndarray, start: Tuple[int, int], goal: Tuple[int, i
                 if path is not None:
                     return path
         factor //= 2
-    return _mcp(cost_grid, start, goal)
+    return shortest_path(cost_grid, start, goal)
 
 
 _OFFSETS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]

@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import heapq
+import importlib.util
 import math
 
 import numpy as np
 import pytest
 
+from nimblenav.nav import dijkstra
 from nimblenav.nav.costmap import Costmap
 from nimblenav.nav.params import CostmapParams, NavfnParams
 from nimblenav.nav.planner import (
@@ -21,6 +23,26 @@ from nimblenav.nav.planner import (
     smooth_cells,
     tolerance_candidates,
 )
+
+
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
+
+
+def use_engine(monkeypatch: pytest.MonkeyPatch, name: str) -> None:
+    """Make every search the test builds the compiled kernel (``"compiled"``) or scikit-image's MCP (``"numpy"``).
+
+    With ``NIMBLENAV_NUMBA=0`` the "compiled" case runs the kernels as plain Python: slow, same results.
+    """
+    if name == "compiled" and not HAVE_NUMBA:
+        pytest.skip("numba is not installed: only the numpy path applies")
+    monkeypatch.setattr(dijkstra, "enabled", lambda: name == "compiled")
+
+
+@pytest.fixture(autouse=True, params=["compiled", "numpy"])
+def engine(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Every test of this file runs on both searches."""
+    use_engine(monkeypatch, request.param)
+    return str(request.param)
 
 
 def brute_force(cost: np.ndarray, start, goal) -> float:
@@ -138,11 +160,12 @@ def test_tolerance_search_order_and_unreachable_goal_appended() -> None:
 
 
 @pytest.mark.parametrize("seed", range(10))
-def test_goal_search_is_optimal_with_the_robot_cell_free_and_reused(seed: int) -> None:
-    """GoalSearch (robot cell free without editing the grid; one MCP reused) against brute force."""
+def test_goal_search_is_optimal_with_the_robot_cell_free_and_reused(seed: int, engine: str) -> None:
+    """GoalSearch (robot cell free without editing the grid; one search reused) against brute force."""
     rng = np.random.default_rng(100 + seed)
     grid = navfn_cost_grid(random_costs(rng, 13, 16), allow_unknown=bool(seed % 2))
     search = GoalSearch(grid.copy())
+    assert search.compiled == (engine == "compiled")
     free = np.argwhere(np.isfinite(grid))
     for _ in range(4):  # several starts and goals on the same object, starts anywhere (even lethal)
         goal = tuple(free[rng.integers(len(free))])

@@ -6,29 +6,31 @@ import math
 import numpy as np
 import pytest
 
-from nimblenav.nav import planner as planner_mod
+from nimblenav.nav import dijkstra
 from nimblenav.nav.costmap import Costmap
 from nimblenav.nav.params import CostmapParams, NavfnParams
 from nimblenav.nav.planner import COST_NEUTRAL, GoalSearch, NavfnPlanner, navfn_cost_grid, path_cost
 
-from .test_planner import brute_force, random_costs
+from .test_planner import brute_force, random_costs, use_engine
 
 
-@pytest.fixture(params=[True, False], ids=["in-place", "rebuild"])
-def in_place(request, monkeypatch) -> bool:
-    """Both ways of taking new costs: MCP reading the kept buffer, and a new MCP per change."""
-    if request.param and not planner_mod._mcp_reads_costs_in_place():
+@pytest.fixture(params=["compiled", "numpy-in-place", "numpy-rebuild"])
+def in_place(request, monkeypatch) -> str:
+    """Every way of taking new costs: the compiled kernel (it reads the kept buffer at every run),
+    MCP reading the kept buffer, and a new MCP per change."""
+    use_engine(monkeypatch, request.param.split("-")[0])
+    if request.param == "numpy-in-place" and not dijkstra.mcp_reads_costs_in_place():
         pytest.skip("this scikit-image copies the costs: only the rebuild path applies")
-    monkeypatch.setattr(planner_mod, "_IN_PLACE", request.param)
-    return request.param
+    monkeypatch.setattr(dijkstra, "_IN_PLACE", request.param != "numpy-rebuild")
+    return str(request.param)
 
 
 def test_probe_agrees_with_what_mcp_does_on_a_real_grid() -> None:
     """The once-per-process probe says what MCP really does with a kept buffer written later."""
     from skimage.graph import MCP_Geometric
 
-    planner_mod._IN_PLACE = None  # probe afresh
-    probed = planner_mod._mcp_reads_costs_in_place()
+    dijkstra._IN_PLACE = None  # probe afresh
+    probed = dijkstra.mcp_reads_costs_in_place()
     buf = np.full((30, 40), 60.0)
     mcp = MCP_Geometric(buf.T, fully_connected=True)
     buf[:, 20] = np.inf  # a wall across the whole grid, written after construction
@@ -37,7 +39,7 @@ def test_probe_agrees_with_what_mcp_does_on_a_real_grid() -> None:
 
 
 @pytest.mark.parametrize("seed", range(8))
-def test_goal_search_after_set_costs_matches_brute_force_and_a_fresh_search(seed: int, in_place: bool) -> None:
+def test_goal_search_after_set_costs_matches_brute_force_and_a_fresh_search(seed: int, in_place: str) -> None:
     rng = np.random.default_rng(500 + seed)
     h, w = 12, 15
     first = navfn_cost_grid(random_costs(rng, h, w))
@@ -83,7 +85,7 @@ def maze_costmap(shape=(40, 60)) -> Costmap:
     return cm
 
 
-def test_plans_after_costmap_changes_equal_a_fresh_planners(in_place: bool) -> None:
+def test_plans_after_costmap_changes_equal_a_fresh_planners(in_place: str) -> None:
     cm = maze_costmap()
     start, goal = (0.5, 0.5, 0.0), (2.5, 0.5, 0.3)
     kept = NavfnPlanner()
