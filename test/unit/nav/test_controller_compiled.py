@@ -15,7 +15,6 @@ from typing import Any, List, Tuple
 import numpy as np
 import pytest
 
-from nimblenav import compiled
 from nimblenav.nav import controller, distance_field, footprint, rollout_cost
 from nimblenav.nav.controller import TrajectoryPlanner
 from nimblenav.nav.costmap import Costmap, Observation
@@ -29,7 +28,7 @@ RES = 0.05
 def use_path(monkeypatch: pytest.MonkeyPatch, path: str) -> None:
     """Run the controller's kernels (``path`` "compiled") or its numpy path ("numpy") in this test."""
     on = path == "compiled"
-    if on and not compiled.enabled():  # turned off: compile them here (numba is importable)
+    if on and not hasattr(rollout_cost._rollout_terms_kernel, "py_func"):  # turned off: compiled here
         numba = pytest.importorskip("numba")
         # callees first: a kernel is compiled against the kernels it calls
         for module, name in ((footprint, "pose_outline_cost"), (footprint, "_outline_cost_kernel"),

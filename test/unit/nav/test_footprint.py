@@ -229,3 +229,30 @@ def test_the_controller_and_the_costmap_use_the_kernel() -> None:
     assert np.array_equal(body, fpk.unpad(cm.footprint, 0.01)) and np.allclose(body, BURGER)
     want = fpk.footprint_cost(fpk.padded_grid(cm.costs), cm.origin, RES, poses, body)
     assert np.array_equal(footprint_cost(cm, poses, body), want)
+
+
+# ---------------------------------------------------------------------- compiled kernel (issue 18)
+def use_numpy_path(monkeypatch: pytest.MonkeyPatch, numpy_path: bool) -> None:
+    """``footprint_cost`` through its numpy path, or through the compiled kernel (compiled here
+    with numba if ``NIMBLENAV_NUMBA=0`` turned it off; skipped without numba)."""
+    if not numpy_path and not hasattr(fpk._outline_cost_kernel, "py_func"):  # not compiled
+        numba = pytest.importorskip("numba")
+        for name in ("pose_outline_cost", "_outline_cost_kernel"):  # the callee first
+            monkeypatch.setattr(fpk, name, numba.njit(getattr(fpk, name)))
+    monkeypatch.setattr(fpk, "enabled", lambda: not numpy_path)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_footprint_cost_equals_the_numpy_path(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same int32 cost at every pose: polygons, the padded Burger, a circle, off-map centres."""
+    rng = np.random.default_rng(40 + seed)
+    grid = fpk.padded_grid(random_costs(rng, (40, 44)))
+    n = 5000
+    poses = np.column_stack((rng.uniform(-0.8, 1.7, n), rng.uniform(-0.7, 1.6, n), rng.uniform(-4, 4, n)))
+    for fp in (np.asarray(BURGER), fpk.pad(BURGER, 0.01), random_polygon(rng), fpk.circle(0.2), np.zeros((0, 2))):
+        use_numpy_path(monkeypatch, True)
+        want = fpk.footprint_cost(grid, ORIGIN, RES, poses, fp)
+        use_numpy_path(monkeypatch, False)
+        got = fpk.footprint_cost(grid, ORIGIN, RES, poses, fp)
+        assert got.dtype == np.int32 and np.array_equal(got, want)
+        assert (want == -1).any() and (want >= 0).any()
