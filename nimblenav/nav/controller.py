@@ -42,7 +42,7 @@ from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, Costmap, inflatio
 from nimblenav.nav.distance_field import distance_fields
 from nimblenav.nav.geometry import Pose2D, shortest_angular_distance
 from nimblenav.nav.params import TrajectoryPlannerParams
-from nimblenav.nav.rollout_cost import rollout_terms
+from nimblenav.nav.rollout_cost import arc_positions, rollout_terms
 
 STOPPED_VEL = 1e-2  # base_local_planner's rot/trans stopped velocity
 # step cost (cells) of the distance fields where the footprint's sides would not clear (see _step_costs)
@@ -326,7 +326,10 @@ class TrajectoryPlanner:
         x = np.empty_like(th)
         y = np.empty_like(th)
         x[:, 0], y[:, 0] = robot[0], robot[1]
-        if n > 1:
+        if n > 1 and enabled():
+            # the same sums in a loop (numpy's trigonometry: its SIMD build may differ from libm's)
+            arc_positions(float(robot[0]), float(robot[1]), j, vxs * dt[:, 0], np.cos(th), np.sin(th), x, y)
+        elif n > 1:
             moving = (j[:, 1:] > j[:, :-1]) * (vxs[:, None] * dt)  # no step once an arc has ended
             x[:, 1:] = robot[0] + np.cumsum(moving * np.cos(th[:, :-1]), axis=1)
             y[:, 1:] = robot[1] + np.cumsum(moving * np.sin(th[:, :-1]), axis=1)

@@ -92,12 +92,32 @@ def _rollout_terms_kernel(flat: np.ndarray, w2: int, h2: int, costs: np.ndarray,
         occ[k] = worst
 
 
+@jit
+def arc_positions(x0: float, y0: float, j: np.ndarray, step: np.ndarray, cos_t: np.ndarray, sin_t: np.ndarray,
+                  x: np.ndarray, y: np.ndarray) -> None:  # pragma: no cover - compiled (tested through _rollout)
+    """``TrajectoryPlanner._rollout``'s positions: ``x[k, i] = x0 + sum(moving * step[k] * cos_t[k, :i])``.
+
+    (K, N) ``j`` (the step index, repeated where an arc has ended), ``cos_t``/``sin_t`` of the
+    headings; column 0 of ``x``, ``y`` is left as it is. numpy's ``cumsum`` order, its first
+    term taken as it is (not added to 0.0), so the sums are bit for bit the same.
+    """
+    for k in range(j.shape[0]):
+        ax = ay = 0.0
+        for i in range(1, j.shape[1]):
+            move = (1.0 if j[k, i] > j[k, i - 1] else 0.0) * step[k]  # numpy's bool * float (-0.0 kept)
+            tx, ty = move * cos_t[k, i - 1], move * sin_t[k, i - 1]
+            ax, ay = (tx, ty) if i == 1 else (ax + tx, ay + ty)
+            x[k, i], y[k, i] = x0 + ax, y0 + ay
+
+
 def _warm_up() -> None:
     """Compile (or load) the kernel on the argument types ``rollout_terms`` passes (polygon and circle)."""
     costs = np.zeros((4, 4), np.uint8)
     trajs = np.array([[[0.1, 0.1, 0.0], [0.1, 0.1, 0.0]]])
     for fp in (np.array([[-0.02, -0.02], [-0.02, 0.02], [0.02, 0.02]]), np.zeros((0, 2))):
         rollout_terms(padded_grid(costs), costs, (0.0, 0.0), 0.05, trajs, fp, np.zeros((4, 4)), np.zeros((4, 4)))
+    j, xy = np.zeros((1, 2)), np.zeros((1, 2))
+    arc_positions(0.0, 0.0, j, np.zeros(1), j, j, xy, xy.copy())
 
 
 register_warm_up("rollout_cost.rollout_terms", _warm_up)

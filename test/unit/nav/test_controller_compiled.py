@@ -37,6 +37,7 @@ def use_path(monkeypatch: pytest.MonkeyPatch, path: str) -> None:
                              (rollout_cost, "_rollout_terms_kernel")):
             monkeypatch.setattr(module, name, numba.njit(getattr(module, name)))
         monkeypatch.setattr(rollout_cost, "pose_outline_cost", footprint.pose_outline_cost)
+        monkeypatch.setattr(controller, "arc_positions", numba.njit(rollout_cost.arc_positions))
     for module in (controller, footprint, distance_field):
         monkeypatch.setattr(module, "enabled", lambda: on)
 
