@@ -3,7 +3,8 @@
 A Burger (shipped TurtleBot3 parameters: 3 x 3 m rolling local costmap at 0.05 m/cell, inflation
 1.0 m, scaling 3.0, padded footprint) stands in a 0.5 m corridor with a wall tip ahead, seen
 through its obstacle layer; the global plan runs down the corridor. Times (median wall of
-``--runs``, process CPU beside it):
+``--runs``, process CPU beside it), for the compiled kernels and the numpy path side by side
+(issue 18; ``nimblenav.compiled``, the kernels compiled or loaded from the cache before timing):
 
 * cycle: ``TrajectoryPlanner.compute`` from rest and moving (distance fields, rollouts, scoring,
   dead-end look-ahead);
@@ -12,20 +13,33 @@ through its obstacle layer; the global plan runs down the corridor. Times (media
 
     python bench/controller.py [--runs 50]
 
-Ends with ``controller: cycle_ms=... moving_ms=... footprint_ms=... cells_ms=...``.
+Prints the CPU it ran on and the kernels' compile (or cache-load) time first. Ends with
+``controller: cycle_ms=... moving_ms=... footprint_ms=... cells_ms=...`` for the path in use
+(compiled unless numba is missing or ``NIMBLENAV_NUMBA=0``), then ``numpy_cycle_ms=...`` and the
+rest for the numpy path, ``compile_s=...``.
+
+Measured (2-core AMD EPYC, AVX2, shared and noisy; medians of 30-50 runs): compiled about 1.5-2 ms
+a cycle from rest, numpy about 4.4-6.5 ms; footprint_cost on 20k poses about 5 ms against 17 ms.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import sys
 import time
-from typing import Callable, Tuple
+from typing import Callable, Dict, Tuple
 
 import numpy as np
 
+from nimblenav import compiled
+from nimblenav.nav import controller, distance_field, footprint
 from nimblenav.nav.controller import TrajectoryPlanner, footprint_cost
 from nimblenav.nav.costmap import Costmap, Observation
 from nimblenav.nav.params import CostmapParams, TrajectoryPlannerParams
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from procs import cpu_description  # noqa: E402 (bench/procs.py)
 
 BURGER = [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
 
@@ -62,10 +76,14 @@ def timed(fn: Callable[[], object], runs: int) -> Tuple[float, float]:
     return 1e3 * statistics.median(wall), 1e3 * statistics.median(cpu)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=50)
-    args = ap.parse_args()
+def use_path(on: bool) -> None:
+    """The compiled kernels (``on``) or the numpy path, for the timings that follow."""
+    for module in (controller, footprint, distance_field):
+        module.enabled = (lambda: on) if not on else compiled.enabled  # type: ignore[attr-defined]
+
+
+def measure(runs: int) -> Dict[str, Tuple[float, float]]:
+    """The four timings on a fresh set-up: name -> (median wall ms, median CPU ms)."""
     cm, tp, robot = setup()
     plan = tp.global_plan.copy()
 
@@ -78,15 +96,37 @@ def main() -> None:
     rng = np.random.default_rng(0)
     poses = np.column_stack((rng.uniform(-0.6, 0.6, 20000), rng.uniform(-0.2, 0.2, 20000),
                              rng.uniform(-np.pi, np.pi, 20000)))
-    rest = timed(cycle((0.0, 0.0)), args.runs)
-    moving = timed(cycle((0.18, 0.3)), args.runs)
-    fp = timed(lambda: footprint_cost(cm, poses), args.runs)
-    cells = timed(lambda: cm.footprint_cells_cost(poses), args.runs)
-    for name, (w, c) in [("cycle from rest", rest), ("cycle moving", moving),
-                         ("footprint_cost 20k poses", fp), ("footprint_cells_cost 20k poses", cells)]:
-        print(f"{name:32s} {w:8.2f} ms wall {c:8.2f} ms cpu")
-    print(f"controller: cycle_ms={rest[0]:.2f} moving_ms={moving[0]:.2f} footprint_ms={fp[0]:.2f} "
-          f"cells_ms={cells[0]:.2f}")
+    return {"cycle": timed(cycle((0.0, 0.0)), runs), "moving": timed(cycle((0.18, 0.3)), runs),
+            "footprint": timed(lambda: footprint_cost(cm, poses), runs),
+            "cells": timed(lambda: cm.footprint_cells_cost(poses), runs)}
+
+
+LABELS = {"cycle": "cycle from rest", "moving": "cycle moving", "footprint": "footprint_cost 20k poses",
+          "cells": "footprint_cells_cost 20k poses"}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=50)
+    args = ap.parse_args()
+    print(cpu_description())
+    print(f"kernels: {compiled.describe()}")
+    t0 = time.perf_counter()
+    compile_s = compiled.warm_up()  # 0 without numba
+    print(f"compile / cache load: {compile_s:.2f} s ({time.perf_counter() - t0:.2f} s wall)")
+    paths = [("compiled", True)] if compiled.enabled() else []
+    results = {}
+    for name, on in paths + [("numpy", False)]:
+        use_path(on)
+        results[name] = measure(args.runs)
+    use_path(True)
+    print(f"{'':32s} " + " ".join(f"{name + ' wall':>14s} {name + ' cpu':>14s}" for name in results))
+    for key, label in LABELS.items():
+        print(f"{label:32s} " + " ".join(f"{r[key][0]:11.2f} ms {r[key][1]:11.2f} ms" for r in results.values()))
+    main_path = results.get("compiled", results["numpy"])
+    numpy_path = results["numpy"]
+    print("controller: " + " ".join(f"{k}_ms={main_path[k][0]:.2f}" for k in LABELS) + " "
+          + " ".join(f"numpy_{k}_ms={numpy_path[k][0]:.2f}" for k in LABELS) + f" compile_s={compile_s:.2f}")
 
 
 if __name__ == "__main__":
