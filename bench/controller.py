@@ -18,8 +18,10 @@ Prints the CPU it ran on and the kernels' compile (or cache-load) time first. En
 (compiled unless numba is missing or ``NIMBLENAV_NUMBA=0``), then ``numpy_cycle_ms=...`` and the
 rest for the numpy path, ``compile_s=...``.
 
-Measured (2-core AMD EPYC, AVX2, shared and noisy; medians of 30-50 runs): compiled about 1.5-2 ms
-a cycle from rest, numpy about 4.4-6.5 ms; footprint_cost on 20k poses about 5 ms against 17 ms.
+Measured (2-core AMD EPYC, AVX2, shared and loaded: load average about 4; medians of 50 runs):
+compiled 2.25 ms a cycle from rest and 2.75 ms moving, numpy 7.36 and 8.29 ms; footprint_cost on
+20k poses 6.7 ms against 19.6 ms; compile / cache load 0.5 s. (The numpy cycle reads about 4.4 ms
+on a quiet machine; the compiled one about a third of it.)
 """
 from __future__ import annotations
 

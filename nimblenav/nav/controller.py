@@ -1,5 +1,13 @@
 """TrajectoryPlannerROS-like local controller (base_local_planner, dwa: true) in numpy (ROS-free).
 
+Its hot loops are compiled with numba where it is installed (issue 18, :mod:`nimblenav.compiled`;
+``NIMBLENAV_NUMBA=0`` for the numpy path): the distance fields (``distance_field``), the arcs'
+positions and the rollout scoring (``rollout_cost``: each rollout's footprint checks up to its
+first illegal pose). Both paths choose bit for bit the same commands (tested over a serpentine
+drive). A cycle (bench/controller.py, medians on a shared, loaded 2-core AMD EPYC, AVX2): about
+2.3 ms compiled against 7.4 ms numpy from rest, 2.8 against 8.3 ms moving; scaled to the
+numpy path's 4.4 ms on a quiet machine, about 1.4 ms compiled.
+
 Each cycle, as base_local_planner's TrajectoryPlanner does:
 
 1. The global plan is brought into the local costmap's frame, pruned behind the robot and cut at

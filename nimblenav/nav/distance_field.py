@@ -7,8 +7,8 @@ compiled path is a Dijkstra over a binary heap in plain loops (:mod:`nimblenav.c
 find the minimum over the same path sums, each summed seed-first, so their fields are identical
 (with the controller's weights, small integers, every sum is exact anyway).
 
-Speed (3 x 3 m local window at 0.05 m, 60 x 60 cells, two fields a cycle; median, 2-core AMD EPYC,
-AVX2): MCP about 1 ms, the compiled Dijkstra about 0.1 ms.
+Speed (3 x 3 m local window at 0.05 m, 60 x 60 cells, the cycle's two fields; best of 5 x 100 on
+a shared 2-core AMD EPYC, AVX2): MCP about 2.5 ms, the compiled Dijkstra about 0.7 ms (0.3 ms a field).
 """
 from __future__ import annotations
 

@@ -18,7 +18,13 @@ clearing read the same cells:
 Cell (mx, my) spans [mx, mx + 1) x [my, my + 1) in cell units, ``(x - origin) / resolution``; a
 point on a boundary lies in the cell above/right of it. Per-pose arrays are (points, poses), so
 the per-pose reductions run down contiguous rows (numpy reduces along a short last axis ~20x
-slower). Plain array code, one pass per step, kept compilable as it stands (issue 18: numba).
+slower). Plain array code, one pass per step.
+
+Compiled (issue 18, :mod:`nimblenav.compiled`): a polygon's ``footprint_cost`` runs
+``pose_outline_cost`` per pose, the same float operations in the same order on numpy's cosines
+and sines (identical costs, tested), stopping at a pose's first lethal or unknown cell. Speed
+(bench/controller.py, 20 000 poses, padded Burger; medians on a shared 2-core AMD EPYC, AVX2):
+about 6.6 ms compiled against 19 ms for the numpy path; the circle stays numpy.
 
 Why the outline is exact: it is walked in points at most ``OUTLINE_SPACING`` (< 1) cells apart,
 so two consecutive points lie in the same or in neighbouring cells in x and in y; the segment

@@ -7,8 +7,11 @@ on a lethal or unknown cell): the rollout is illegal whatever follows, and in a 
 the turning rollouts meet a wall early. What it returns is what the numpy path reduces to (the
 same flags, worst cost and end-cell field values), so ``_score`` forms the same costs from it.
 
-Speed (bench/controller.py, the Burger's 126 forward and 20 in-place rollouts; median, 2-core AMD
-EPYC, AVX2): about 0.3 ms a cycle for both sets, against about 2.5 ms for the numpy scoring.
+``arc_positions``: the rollouts' positions, numpy's cumulative sums in a loop.
+
+Speed (profiled in bench/controller.py's cycle, the Burger's 126 forward and 20 in-place
+rollouts; shared 2-core AMD EPYC, AVX2): about 0.35 ms a scoring against about 2 ms for the numpy
+scoring with its footprint checks.
 """
 from __future__ import annotations
 
