@@ -33,6 +33,9 @@ Cell = Tuple[int, int]
 
 # (row, col) steps of the 8 neighbours; the compiled search's ``trace`` indexes this table
 OFFSETS = np.array([(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)], dtype=np.int64)
+# contiguous columns: numba indexes a strided view more slowly
+_DRS = np.ascontiguousarray(OFFSETS[:, 0])
+_DCS = np.ascontiguousarray(OFFSETS[:, 1])
 # MCP_Geometric's ``offset_length * 0.5``, bit for bit (0.5 x is exact), so equal paths cost the same
 _HALF_LENGTHS = np.sqrt((OFFSETS ** 2).sum(axis=1).astype(np.float64)) * 0.5
 
@@ -380,12 +383,12 @@ class CompiledSearch:
         ring = bucket_ring(lo, hi, flat.size) if self._queue == "auto" and not flat[start] < 0.0 else 0
         if ring:
             self.used = "bucket"
-            self.settled = int(_bucket_search(flat, w, start, flat_ends, self.steps, OFFSETS[:, 0], OFFSETS[:, 1],
+            self.settled = int(_bucket_search(flat, w, start, flat_ends, self.steps, _DRS, _DCS,
                                               _HALF_LENGTHS, self._cum, self._trace, self._a, self._b,
                                               2.0 / lo, ring - 1))
         else:
             self.used = "heap"
-            self.settled = int(_heap_search(flat, w, start, flat_ends, self.steps, OFFSETS[:, 0], OFFSETS[:, 1],
+            self.settled = int(_heap_search(flat, w, start, flat_ends, self.steps, _DRS, _DCS,
                                             _HALF_LENGTHS, self._cum, self._trace, self._keys, self._a, self._b))
         return self._cum.reshape(shape), self._trace
 

@@ -396,10 +396,12 @@ class PlanResult:
 class NavfnPlanner:
     """``navfn/NavfnROS`` stand-in: ``make_plan(costmap, start, goal)`` with navfn's checks and texts."""
 
-    def __init__(self, params: Optional[NavfnParams] = None, coarse_factor: int = 0, smooth: bool = True) -> None:
+    def __init__(self, params: Optional[NavfnParams] = None, coarse_factor: int = 0, smooth: bool = True,
+                 compiled: Optional[bool] = None) -> None:
         self.params = params or NavfnParams()
         self.coarse_factor = coarse_factor
         self.smooth = smooth
+        self.compiled = compiled  # the exact search's kernel: None = nimblenav.compiled decides (see GoalSearch)
         self._lock = threading.Lock()  # the action thread and the plan services share the cache
         self._cached_costs: Optional[np.ndarray] = None
         self._cached_allow_unknown = self.params.allow_unknown
@@ -424,7 +426,7 @@ class NavfnPlanner:
             navfn_cost_grid(grid, self.params.allow_unknown, out=search.cost_grid)
             search.set_costs()
         else:
-            search = self._search = GoalSearch(navfn_cost_grid(grid, self.params.allow_unknown))
+            search = self._search = GoalSearch(navfn_cost_grid(grid, self.params.allow_unknown), self.compiled)
         self._cached_costs = grid.copy()
         self._cached_allow_unknown = self.params.allow_unknown
         return search
