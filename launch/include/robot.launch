@@ -15,6 +15,8 @@
   <arg name="urdf" default="$(find nimblenav)/urdf/turtlebot3_burger.urdf.xacro"/>
   <arg name="xacro" default="xacro" doc="xacro executable (PyPI xacro, or Noetic's)"/>
   <arg name="config_dir" default="$(find nimblenav)/config"/>
+  <arg name="state_publish_frequency" default="10.0"
+       doc="robot_state_publisher publish_frequency, Hz: its wheel transforms on /tf (TurtleBot3 uses 50)"/>
   <!-- stage_ros publishes base_footprint -> base_link itself and names its laser base_scan, frame
        "/<ns>/base_laser_link" (leading slash: tf2 refuses it), so under stage scan_frame_fix
        relays base_scan to scan with the slash stripped; NimbleNav's simulator and the real
@@ -33,7 +35,9 @@
     <!-- joint_states (relative) come from the simulator or the robot's driver -->
     <node pkg="robot_state_publisher" type="robot_state_publisher" name="robot_state_publisher"
           machine="$(arg machine)">
-      <param name="publish_frequency" value="30.0"/>
+      <!-- the wheels' moving frames (rviz's robot model alone reads them): every robot's tf
+           listeners receive them, so a fleet's tf traffic grows with this rate x N -->
+      <param name="publish_frequency" value="$(arg state_publish_frequency)"/>
     </node>
 
     <node pkg="$(eval 'fake_localization' if nav == 'ros' else 'nimblenav')" type="fake_localization"

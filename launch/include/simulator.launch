@@ -13,10 +13,14 @@
   <arg name="robots" doc="YAML list of {name, x, y, yaw}: the robots and their initial poses"/>
   <arg name="stage_world" default="" doc="stage .world file (sim:=stage)"/>
   <arg name="stage_gui" default="false"/>
+  <arg name="ground_truth_rate" default="10.0" doc="sim:=lite: base_pose_ground_truth per robot, Hz (Stage: 10)"/>
 
   <node if="$(eval sim == 'lite')" pkg="nimblenav" type="simulator" name="simulator">
     <!-- its world is the served /map (latched) or /static_map: the map every robot shares -->
     <rosparam param="robots" subst_value="true">$(arg robots)</rosparam>
+    <!-- Stage's rate (interval_sim 100 ms): each ground-truth message becomes one map -> odom
+         from that robot's fake_localization, which every robot's tf listeners receive -->
+    <param name="ground_truth_rate" value="$(arg ground_truth_rate)"/>
   </node>
 
   <node if="$(eval sim == 'stage')" pkg="nimblenav" type="stage" name="stageros"

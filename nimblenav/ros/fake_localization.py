@@ -37,6 +37,7 @@ from tf2_msgs.msg import TFMessage
 
 from nimblenav.localization import FakeLocalizer, translation_quaternion
 from nimblenav.ros.msg_conv import matrix_to_pose, pose_to_matrix, transform_to_matrix
+from nimblenav.ros.robot_tf import listener_for
 from nimblenav.validators import as_float
 
 #: The real node's tf2 MessageFilter queue for ground truth.
@@ -82,7 +83,7 @@ class FakeLocalizationNode:
         self._last_estimate: Optional[np.ndarray] = None
         self._tf_missing_since: Optional[float] = None
         self.buffer = tf2_ros.Buffer()
-        self.listener = tf2_ros.TransformListener(self.buffer)
+        self.listener = listener_for(self.buffer, self.base_frame)  # this robot's frames only (robot_tf)
         # tf2_ros.TransformBroadcaster's publisher, but synchronous (queue_size=None): a queued
         # publisher hands every message to one thread per subscriber, and on /tf every node of
         # every robot subscribes, so each map -> odom woke ~2 threads per robot in this process.

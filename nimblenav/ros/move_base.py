@@ -35,6 +35,7 @@ from nav_msgs.srv import GetPlan, GetPlanResponse
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Empty, EmptyResponse
 
+from nimblenav import compiled
 from nimblenav.nav import executive as ex
 from nimblenav.nav.controller import TrajectoryPlanner
 from nimblenav.nav.costmap import FREE_SPACE, Costmap, Observation, scan_to_points, to_occupancy
@@ -50,6 +51,7 @@ from nimblenav.ros.msg_conv import (
     pose_to_pose2d,
     transform_to_pose2d,
 )
+from nimblenav.ros.robot_tf import listener_for
 
 
 class CostmapROS:
@@ -197,7 +199,8 @@ class MoveBaseNode(ex.Backend):
                 rospy.logwarn("%s %s is not available in the stand-in; using navfn/NavfnROS and "
                               "base_local_planner/TrajectoryPlannerROS behaviour", name, lp)
         self.tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(10.0))
-        self.tf_listener = tf2_ros.TransformListener(self.tf_buffer)
+        # only this robot's frames enter the buffer: /tf carries every robot's (robot_tf)
+        self.tf_listener = listener_for(self.tf_buffer, self.p.global_costmap.robot_base_frame)
         self.vel_pub = rospy.Publisher("cmd_vel", Twist, queue_size=1)
         self.goal_pub = rospy.Publisher("~current_goal", PoseStamped, queue_size=1)
         self.action_goal_pub = rospy.Publisher("move_base/goal", MoveBaseActionGoal, queue_size=1)
@@ -589,6 +592,10 @@ def main() -> None:
     except ValueError as err:
         rospy.logfatal("move_base: bad parameters: %s", err)
         raise SystemExit(1) from err
+    # compile (or load from the per-machine cache) the planner's and controller's kernels before
+    # the action server exists, so the first goal does not pay for it
+    seconds = compiled.warm_up()
+    rospy.loginfo("move_base: kernels %s, ready in %.2f s", compiled.describe(), seconds)
     if node.wait_until_ready():
         node.start()
         rospy.spin()
