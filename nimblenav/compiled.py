@@ -88,7 +88,7 @@ def jit(func: F) -> F:
     """
     if not enabled():
         return func
-    return _numba.njit(cache=True, nogil=True)(func)  # type: ignore[no-any-return]
+    return _numba.njit(cache=True, nogil=True)(func)
 
 
 def register_warm_up(name: str, call: Callable[[], None]) -> None:
