@@ -1,6 +1,6 @@
 """Benchmark: NimbleNav's simulator with N robots navigating with the move_base stand-in.
 
-For N = 2, 4, 8 (``--robots``): a generated 10 x 6 m room with pillars (0.05 m cells), one
+For N = 2, 4, 8, 16 (``--robots``; 32 where it runs): a generated 10 x 6 m room with pillars (0.05 m cells), one
 ``map_server``, the ``simulator`` (target real-time factor ``--rtf``, sim time) and per robot
 ``fake_localization`` + ``move_base`` (the shipped YAML, via launch/include/navigation.launch): the
 stand-ins by default, the real map_server, fake_localization and move_base (navfn +
@@ -19,12 +19,15 @@ publishes ground truth at ``--ground-truth-rate`` (Stage's 10 Hz by default, as 
 Stage + fake_localization stack; every message becomes one ``map -> odom`` tf that every tf
 listener of every robot receives). ``--idle`` sends no goals: the cost of sensing, costmaps and
 tf alone. ``--rtf 0.5`` halves the CPU each sim second needs: the same fleet with CPU to spare,
-the baseline for the mean speed. Last line:
-``fleet: rtf_2=... rtf_4=... rtf_8=... cpu_per_robot_pct=...`` (CPU per robot at the largest N);
-with any other ``--nav`` than the default ``lite`` alone, one ``fleet[nav=<stack>]: ...`` line per
-stack instead, in the order given (the CPU needles ``move_base`` and ``fake_localization`` match the
-real nodes' command lines as well as the stand-ins').
-Target (issue 7): 8 robots navigating at real-time factor >= 1.0 on 2 cores.
+the baseline for the mean speed: each N runs again at ``--baseline-rtf`` (0.5) and
+``speed_ratio`` is the mean speed at ``--rtf`` over the baseline's. Last line:
+``fleet: rtf_2=... rtf_4=... rtf_8=... rtf_16=... late_pct_16=... speed_ratio_16=... cpu_per_robot_pct=...``
+(late cycles, speed ratio and CPU per robot at the largest N); with any other ``--nav`` than the
+default ``lite`` alone, one ``fleet[nav=<stack>]: ...`` line per stack instead, in the order given
+(the CPU needles ``move_base`` and ``fake_localization`` match the real nodes' command lines as
+well as the stand-ins'). It prints the CPU's flags and whether the compiled kernels ran first.
+Targets (issue 18): 16 robots at real-time factor 1.0 with <= 2 % late control cycles, mean
+speed within 5 % of the spare-CPU baseline, CPU per robot <= 8 % of a core.
 """
 from __future__ import annotations
 
@@ -36,12 +39,13 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 import yaml
-from procs import cpu_seconds, descendants, free_port  # bench/procs.py
+from procs import cpu_description, cpu_seconds, descendants, free_port  # bench/procs.py
 
+from nimblenav import compiled
 from nimblenav.mapping.map_files import write_map
 
 # the shipped move_base parameters the robots run with (launch/include/navigation.launch)
@@ -250,11 +254,27 @@ def _drive(clients: List[Any], starts: List[Tuple[float, float, float]], goals: 
     return reached, aborted
 
 
+def _run_worker(n: int, args: argparse.Namespace, nav: str, rtf: float) -> Optional[Dict[str, float]]:
+    """One fleet size in a subprocess of its own (its own master); None if it failed (said why)."""
+    cmd = [sys.executable, __file__, "--worker", str(n), "--duration", str(args.duration), "--rtf",
+           str(rtf), "--ground-truth-rate", str(args.ground_truth_rate), "--nav", nav]
+    out = subprocess.run(cmd + (["--idle"] if args.idle else []), capture_output=True, text=True,
+                         timeout=900, check=False)
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
+    if not lines:
+        print(f"{n} robots (nav={nav}, rtf {rtf}): failed\n{out.stderr[-2000:]}")
+        return None
+    return dict(json.loads(lines[-1]))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--robots", type=int, nargs="+", default=[2, 4, 8])
-    ap.add_argument("--duration", type=float, default=60.0, help="wall seconds measured per fleet size")
+    ap.add_argument("--robots", type=int, nargs="+", default=[2, 4, 8, 16])
+    ap.add_argument("--duration", type=float, default=45.0, help="wall seconds measured per fleet size")
     ap.add_argument("--rtf", type=float, default=1.0, help="the simulator's target real-time factor")
+    ap.add_argument("--baseline-rtf", type=float, default=0.5,
+                    help="real-time factor of the spare-CPU run each fleet size's mean speed is compared "
+                         "with (0: no baseline runs)")
     ap.add_argument("--ground-truth-rate", type=float, default=10.0,
                     help="the simulator's ~ground_truth_rate (Hz): Stage's 10 Hz, as the real Stage + "
                          "fake_localization stack runs; each message becomes one map -> odom tf for every listener")
@@ -269,34 +289,38 @@ def main() -> None:
         print(json.dumps(worker(args.worker, args.duration, args.rtf, args.idle, args.ground_truth_rate,
                                 args.nav[0])), flush=True)
         return
+    print(cpu_description())
+    print(f"kernels: {compiled.describe()}")
     stacks = list(dict.fromkeys(args.nav))  # each once, in the order given
     results: Dict[str, Dict[int, Dict[str, float]]] = {}
     for nav in stacks:
         results[nav] = {}
         label = f"[nav={nav}] " if stacks != ["lite"] else ""
         for n in args.robots:
-            cmd = [sys.executable, __file__, "--worker", str(n), "--duration", str(args.duration), "--rtf",
-                   str(args.rtf), "--ground-truth-rate", str(args.ground_truth_rate), "--nav", nav]
-            out = subprocess.run(cmd + (["--idle"] if args.idle else []), capture_output=True, text=True,
-                                 timeout=600, check=False)
-            lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
-            if not lines:
-                print(f"{label}{n} robots: failed\n{out.stderr[-2000:]}")
+            r = _run_worker(n, args, nav, args.rtf)
+            if r is None:
                 continue
-            r = json.loads(lines[-1])
+            base = _run_worker(n, args, nav, args.baseline_rtf) if args.baseline_rtf > 0 and not args.idle else None
+            r["speed_ratio"] = r["speed"] / base["speed"] if base and base["speed"] > 0 else float("nan")
             results[nav][n] = r
             print(f"{label}{n} robots: rtf {r['rtf']:.2f} (target {args.rtf}), cpu per robot "
-                  f"{r['cpu_per_robot_pct']:.0f} % of a core, all nodes {r['cpu_total_pct']:.0f} %, goals reached "
+                  f"{r['cpu_per_robot_pct']:.1f} % of a core, all nodes {r['cpu_total_pct']:.0f} %, goals reached "
                   f"{r['reached']}, aborted {r['aborted']} in {r['sim_s']:.0f} sim s, {r['driven_m']:.1f} m driven "
                   f"per robot ({r['speed']:.3f} m/s mean), control cycles late {r['late_pct']:.1f} %")
+            if base:
+                print(f"  spare-CPU baseline (rtf {args.baseline_rtf}): {base['speed']:.3f} m/s mean, "
+                      f"late {base['late_pct']:.1f} %: speed ratio {r['speed_ratio']:.3f}")
             print(f"  cpu: move_base {r['move_base_pct']:.1f} % + fake_localization {r['fake_localization_pct']:.1f} % "
                   f"per robot, simulator {r['simulator_pct']:.0f} %")
     for nav in stacks:
         res = results[nav]
-        last = res[max(res)] if res else {"cpu_per_robot_pct": float("nan")}
+        top = max(args.robots)
+        last = res.get(top, {})
         rtfs = " ".join(f"rtf_{n}={res[n]['rtf']:.2f}" if n in res else f"rtf_{n}=nan" for n in args.robots)
         tag = "fleet" if stacks == ["lite"] else f"fleet[nav={nav}]"
-        print(f"{tag}: {rtfs} cpu_per_robot_pct={last['cpu_per_robot_pct']:.0f}")
+        print(f"{tag}: {rtfs} late_pct_{top}={last.get('late_pct', float('nan')):.1f} "
+              f"speed_ratio_{top}={last.get('speed_ratio', float('nan')):.3f} "
+              f"cpu_per_robot_pct={last.get('cpu_per_robot_pct', float('nan')):.1f}")
 
 
 if __name__ == "__main__":
