@@ -23,9 +23,10 @@ side in the same run, for scikit-image's MCP (the numpy path):
 The kernels are compiled (or loaded from numba's cache) before any timing; that time is printed
 apart, as a node pays it once before it reports ready. The CPU's model and SIMD flags come first.
 
-Last line: ``planner: ms_384=... ms_2000=... skimage_ms_384=... skimage_ms_2000=...`` (cold,
-exact search: the honest comparison with navfn, which recomputes its potential on every call;
-``ms_*`` for the path the planner uses, ``skimage_ms_*`` for scikit-image's).
+Last line: ``planner: ms_384=... ms_2000=... skimage_ms_384=... skimage_ms_2000=... compile_s=...``
+(cold, exact search: the honest comparison with navfn, which recomputes its potential on every
+call; ``ms_*`` for the path the planner uses, ``skimage_ms_*`` for scikit-image's, the same
+figures when that is the path in use).
 Target (issue 18): <= 10 ms at 384x384 and <= 200 ms at 2000x2000; the real navfn answered
 make_plan on a 384x384 maze in a median 20 ms on these machines.
 """
@@ -189,15 +190,15 @@ def main() -> None:
     print(cpu_description())
     use_kernel = compiled.enabled()
     print(f"kernels: {compiled.describe()}")
-    if use_kernel:
-        print(f"kernels compiled or loaded from the cache in {compiled.warm_up():.2f} s (not part of any figure)")
+    compile_s = compiled.warm_up()  # every registered kernel; 0 without numba
+    print(f"compile / cache load: {compile_s:.2f} s (not part of any figure)")
     ours: Dict[int, float] = {}
     theirs: Dict[int, float] = {}
     for size, runs in ((384, args.runs), (2000, args.runs_2000)):
         ours[size], sk = bench_size(size, runs, use_kernel)
         theirs[size] = ours[size] if sk is None else sk
     print(f"planner: ms_384={ours[384]:.1f} ms_2000={ours[2000]:.1f} "
-          f"skimage_ms_384={theirs[384]:.1f} skimage_ms_2000={theirs[2000]:.1f}")
+          f"skimage_ms_384={theirs[384]:.1f} skimage_ms_2000={theirs[2000]:.1f} compile_s={compile_s:.2f}")
 
 
 if __name__ == "__main__":

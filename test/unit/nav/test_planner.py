@@ -24,7 +24,6 @@ from nimblenav.nav.planner import (
     tolerance_candidates,
 )
 
-
 HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 
 
