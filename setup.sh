@@ -133,4 +133,8 @@ export PATH="$VENV/bin:$PATH"
 # --force-cmake: the rostest list depends on which real packages are overlaid (CMakeLists.txt)
 ( cd "$WS" && catkin_make --force-cmake -DPYTHON_EXECUTABLE="$VENV/bin/python" -DCATKIN_ENABLE_TESTING=ON \
     > "$WS/catkin_make.log" 2>&1 ) || { tail -n 40 "$WS/catkin_make.log" >&2; die "catkin_make failed (full log: $WS/catkin_make.log)"; }
+# Compile the planner's and controller's numba kernels once into this machine's cache
+# ($ROS_HOME/numba_cache): seconds when the cache is current, tens of seconds after a change.
+log "compiling the numba kernels (nimblenav.compiled)"
+( cd "$ROOT" && "$VENV/bin/python" -m nimblenav.compiled ) || die "compiling the numba kernels failed (NIMBLENAV_NUMBA=0 runs without them)"
 log "ready: source $ROOT/env.sh"

@@ -20,7 +20,7 @@ import logging
 import os
 import threading
 import time
-from typing import Any, Callable, List, Optional, Tuple, TypeVar
+from typing import Any, Callable, List, Optional, Sequence, Tuple, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -29,6 +29,9 @@ _lock = threading.Lock()
 _numba: Any = None
 _state: Optional[Tuple[bool, str]] = None  # (enabled, why): decided once per process
 _warmers: List[Tuple[str, Callable[[], None]]] = []
+#: The modules that hold kernels (each registers its warm-up when imported): what ``main`` compiles.
+KERNEL_MODULES = ("nimblenav.nav.footprint", "nimblenav.nav.dijkstra", "nimblenav.nav.distance_field",
+                  "nimblenav.nav.rollout_cost", "nimblenav.nav.planner", "nimblenav.nav.controller")
 
 
 def cache_dir() -> str:
@@ -109,3 +112,30 @@ def warm_up() -> float:
         call()
         _log.debug("compiled kernel %s ready in %.2f s", name, time.monotonic() - t)
     return time.monotonic() - t0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``python -m nimblenav.compiled``: compile every kernel into the machine's cache (setup.sh runs it).
+
+    A cold compile takes tens of seconds; done once here, every node loads the kernels from the
+    cache in about a second instead of compiling them itself at start-up.
+    """
+    import importlib
+
+    del argv
+    print(f"[nimblenav] kernels: {describe()}", flush=True)
+    if not enabled():
+        return 0
+    for name in KERNEL_MODULES:
+        importlib.import_module(name)
+    seconds = warm_up()
+    print(f"[nimblenav] {len(_warmers)} kernels compiled or loaded in {seconds:.1f} s: "
+          + ", ".join(name for name, _ in _warmers), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    # run as the imported module: the kernel modules register with nimblenav.compiled, not __main__
+    from nimblenav.compiled import main as _main
+
+    raise SystemExit(_main())

@@ -70,3 +70,17 @@ def test_compiled_kernel_caches_under_ros_home(tmp_path) -> None:
     assert out == "True True CPUDispatcher", out
     cached = [name for _, _, files in os.walk(ros_home / "numba_cache") for name in files]
     assert any(name.endswith(".nbi") for name in cached), cached  # numba's cache index was written
+
+
+def test_main_compiles_every_kernel_module() -> None:
+    pytest.importorskip("numba")
+    out = _run("from nimblenav.compiled import main; main()")
+    assert "kernels compiled or loaded" in out, out
+    for name in ("planner.dijkstra", "footprint.outline_cost", "rollout_cost.rollout_terms"):
+        assert name in out, out
+
+
+def test_main_without_numba_says_so() -> None:
+    out = subprocess.run([sys.executable, "-m", "nimblenav.compiled"], capture_output=True, text=True, check=True,
+                         env=dict(os.environ, NIMBLENAV_NUMBA="0")).stdout
+    assert "numpy path" in out and "compiled or loaded" not in out, out
