@@ -1,19 +1,28 @@
-"""navfn-like global planner on scikit-image's MCP_Geometric (ROS-free).
+"""navfn-like global planner on an exact 8-connected Dijkstra (ROS-free).
 
 Costs follow navfn (navfn.h / navfn.cpp ``setCostmap``): a costmap value ``v < 253`` becomes
 ``COST_NEUTRAL + COST_FACTOR * v`` = ``50 + 0.8 v`` (truncated), 253 and 254 are impassable, and
-255 (unknown) costs 253 when ``allow_unknown`` else is impassable. ``MCP_Geometric`` runs Dijkstra
-on the 8-connected grid with edge cost = mean of the two cell costs x step length (1 or sqrt 2),
-so the plan is the least-cost 8-connected path; it is then shortened by line-of-sight pulls that
-never raise the path's cost (navfn's gradient descent gives the same kind of smooth path), and
-resampled every cell like navfn's output.
+255 (unknown) costs 253 when ``allow_unknown`` else is impassable. The search
+(:mod:`nimblenav.nav.dijkstra`: a numba kernel, or scikit-image's ``MCP_Geometric`` where numba is
+missing or ``NIMBLENAV_NUMBA=0``; the same metric and exact both) runs Dijkstra on the 8-connected
+grid with edge cost = mean of the two cell costs x step length (1 or sqrt 2), so the plan is the
+least-cost 8-connected path; it is then shortened by line-of-sight pulls that never raise the
+path's cost (navfn's gradient descent gives the same kind of smooth path), and resampled every
+cell like navfn's output.
 
-Speed (``bench/planner.py``, 384x384 maze corner to corner, about 88 k passable cells): a plan
-after a costmap change is MCP's ``find_costs`` (about 20 ms here, the floor of an exact search
-on this library) plus about 2 ms. :class:`GoalSearch` keeps one MCP per costmap shape and writes
-new costs into the buffer MCP reads, as navfn keeps its arrays while the size is unchanged,
-so MCP's set-up (about 8 ms) is paid once; the traceback walks ``find_costs``' own array; the
-smoothing checks all its segments in batches. The issue's 10 ms target is not reached with MCP.
+Speed (``bench/planner.py``, maze corner to corner, a plan after a costmap change: the search
+settles about 88 k cells at 384x384, 1.5 M at 2000x2000). The kernel is a bucket queue (navfn's
+costs span 50..253, so buckets of half the cheapest step are exact with O(1) queue operations);
+:class:`GoalSearch` keeps one search per costmap shape reading the costs from one buffer, as navfn
+keeps its arrays while the size is unchanged, and the traceback walks the search's own array.
+Measured on a 2-core AMD EPYC (avx2, no avx512) shared with other jobs (load 3 to 11), both paths
+in the same runs, medians of four runs of the benchmark's medians, CPU time (wall time swung 2 to
+4x with the load): 384x384 17 ms with the kernel (search alone 8 to 13 ms) against 50 ms with
+MCP; 2000x2000 224 ms against 895 ms; the least-loaded run gave 14.8 ms (wall) against 77 ms and
+265 ms against 965 ms. The kernel's search is about 4x faster than ``find_costs``; what follows
+it (smoothing, poses: 5 to 10 ms and 60 to 85 ms CPU here) is now a third or more of a cold plan. MCP's cold
+plan measured 22 ms at 384x384 on a quiet machine, about 3x less than here, so the issue's 10 ms
+and 200 ms targets look within reach there, but these runs did not show them.
 
 ``coarse_factor > 1`` (opt-in; the default is the exact search) first plans on a grid
 ``coarse_factor`` times coarser whose blocks are passable only when wholly free, then runs scipy's

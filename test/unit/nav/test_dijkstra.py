@@ -232,3 +232,30 @@ def test_search_stops_once_the_ends_are_settled() -> None:
     cum, _ = search.run((0, 0), [(0, 3)])
     assert search.settled < 100  # a few rings round the seed, not the grid
     assert np.isfinite(cum).sum() == search.settled  # and only settled cells have a cost
+
+
+def test_navfn_planner_plans_the_same_on_either_kernel() -> None:
+    if not HAVE_NUMBA:
+        pytest.skip("numba is not installed: only the numpy path applies")
+    from nimblenav.nav.planner import NavfnPlanner
+
+    from .test_planner import corridor_costmap
+
+    cm = corridor_costmap()
+    start, goal = (0.5, 0.5, 0.0), (2.5, 0.5, 1.0)
+    fast, ref = NavfnPlanner(compiled=True), NavfnPlanner(compiled=False)
+    a, b = fast.make_plan(cm, start, goal), ref.make_plan(cm, start, goal)
+    assert a.ok and b.ok
+    assert fast._search is not None and fast._search.compiled
+    assert ref._search is not None and not ref._search.compiled
+    assert a.poses[0].tolist() == b.poses[0].tolist() and a.poses[-1].tolist() == b.poses[-1].tolist()
+    length = [float(np.hypot(*np.diff(p.poses[:, :2], axis=0).T).sum()) for p in (a, b)]
+    assert length[0] == pytest.approx(length[1], rel=0.02)  # ties may smooth a little differently
+
+
+def test_warm_up_compiles_the_kernels_it_registered() -> None:
+    from nimblenav import compiled
+    from nimblenav.nav import dijkstra
+
+    assert any(name == "planner.dijkstra" for name, _ in compiled._warmers)
+    dijkstra._warm_up()  # compiles, loads from the cache, or (numba off) runs the Python twins
