@@ -17,12 +17,12 @@ costs span 50..253, so buckets of half the cheapest step are exact with O(1) que
 keeps its arrays while the size is unchanged, and the traceback walks the search's own array.
 Measured on a 2-core AMD EPYC (avx2, no avx512) shared with other jobs (load 3 to 11), both paths
 in the same runs, medians of four runs of the benchmark's medians, CPU time (wall time swung 2 to
-4x with the load): 384x384 17 ms with the kernel (search alone 8 to 13 ms) against 50 ms with
-MCP; 2000x2000 224 ms against 895 ms; the least-loaded run gave 14.8 ms (wall) against 77 ms and
-265 ms against 965 ms. The kernel's search is about 4x faster than ``find_costs``; what follows
-it (smoothing, poses: 5 to 10 ms and 60 to 85 ms CPU here) is now a third or more of a cold plan. MCP's cold
-plan measured 22 ms at 384x384 on a quiet machine, about 3x less than here, so the issue's 10 ms
-and 200 ms targets look within reach there, but these runs did not show them.
+4x with the load): 384x384 17 ms with the kernel (search alone 8 to 13 ms) against 50 ms with MCP;
+2000x2000 224 ms against 895 ms; the least-loaded run gave 14.8 ms (wall) against 77 ms and 265 ms
+against 965 ms. The kernel's search is about 4x faster than ``find_costs``; what follows it
+(smoothing, poses: 5 to 10 ms and 60 to 85 ms CPU here) is now a third or more of a cold plan.
+MCP's cold plan measured 22 ms at 384x384 on a quiet machine, about 3x less than here, so the
+issue's 10 ms and 200 ms targets look within reach there, but these runs did not show them.
 
 ``coarse_factor > 1`` (opt-in; the default is the exact search) first plans on a grid
 ``coarse_factor`` times coarser whose blocks are passable only when wholly free, then runs scipy's
@@ -153,7 +153,6 @@ class GoalSearch:
         self._cum: Optional[np.ndarray] = None  # the last propagation's costs (finite: settled, final)
         self._trace: Optional[np.ndarray] = None  # its traceback (dijkstra's flat contract)
         self._complete = False  # it ran out of cells (an end unreachable): every reachable cell is settled
-        self._ends: set = set()  # the ends it was run for (settled, or shown unreachable)
 
     def _walk(self, cell: Tuple[int, int]) -> np.ndarray:
         """(N, 2) [row, col] cells from ``cell`` back to the goal along the last propagation's tree.
@@ -189,12 +188,11 @@ class GoalSearch:
             return None
         cells = [n for n, _ in nbrs]
         reusable = (self._goal == goal and self._cum is not None
-                    and (self._complete or all(math.isfinite(self._cum[n]) or n in self._ends for n in cells)))
+                    and (self._complete or all(math.isfinite(self._cum[n]) for n in cells)))
         if not reusable:
             fresh, trace = self._search.run(goal, cells)  # valid until the search's next run
             self._goal, self._cum, self._trace = goal, fresh, trace
             self._complete = not all(math.isfinite(fresh[n]) for n in cells)
-            self._ends = set(cells)
         cum = self._cum
         assert cum is not None
         totals = [cum[n] + 0.5 * (start_cost + self._costs[n]) * step for n, step in nbrs]
