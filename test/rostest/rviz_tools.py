@@ -251,8 +251,12 @@ class RvizTools(unittest.TestCase):
             return (math.hypot(est.position.x - target[0], est.position.y - target[1]) < 0.05
                     and abs(math.remainder(yaw_of(est.orientation) - target[2], 2 * math.pi)) < 0.1)
         self.wait_for(moved, 15.0, "turtle_1's amcl_pose at the clicked pose")
-        x, y, yaw = self.wait_for(lambda: self.base_in_map("turtle_1"), 5.0, "tf map -> turtle_1")
-        self.assertLess(math.hypot(x - target[0], y - target[1]), 0.05, "map -> turtle_1/odom moved the robot")
+        def tf_at_target():
+            # map -> odom is future-dated by transform_tolerance, so tf shows the new estimate
+            # one ground-truth period + that tolerance after amcl_pose does
+            pose = self.base_in_map("turtle_1")
+            return pose if pose and math.hypot(pose[0] - target[0], pose[1] - target[1]) < 0.05 else None
+        x, y, yaw = self.wait_for(tf_at_target, 5.0, "tf map -> turtle_1 at the clicked pose")
         self.assertLess(abs(math.remainder(yaw - target[2], 2 * math.pi)), 0.1)
 
         time.sleep(1.0)
