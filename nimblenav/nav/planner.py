@@ -42,6 +42,7 @@ from typing import List, Optional, Tuple, Union
 import cv2
 import numpy as np
 
+from nimblenav.compiled import enabled, jit, register_warm_up
 from nimblenav.nav.costmap import FREE_SPACE, INSCRIBED_INFLATED_OBSTACLE, NO_INFORMATION, Costmap
 from nimblenav.nav.dijkstra import CompiledSearch, make_search, shortest_path
 from nimblenav.nav.params import NavfnParams
@@ -292,17 +293,29 @@ def _masked_dijkstra(cost_grid: np.ndarray, mask: np.ndarray, start: Tuple[int, 
     return np.column_stack((rows[k], cols[k]))
 
 
-def segment_costs(cost_grid: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def segment_costs(cost_grid: np.ndarray, a: np.ndarray, b: np.ndarray, compiled: Optional[bool] = None) -> np.ndarray:
     """Straight-line cost of each segment ``a[k] -> b[k]`` ((K, 2) cells): mean sampled cost x length.
 
-    Every segment is sampled at least twice per cell along its longer axis, all segments in one
-    batch (ragged sample counts, one gather, ``np.add.reduceat`` per segment); ``inf`` when a
-    sample is impassable.
+    Every segment is sampled at least twice per cell along its longer axis; ``inf`` when a sample
+    is impassable. The compiled kernel (where :func:`nimblenav.compiled.enabled`, or ``compiled``)
+    walks each segment's samples; the numpy path takes all segments in one batch (ragged sample
+    counts, one gather, ``np.add.reduceat`` per segment). Both do each sample's float operations
+    in the same order, so they pick the same cells; their sums may differ in the last bit where
+    the costs are not whole numbers (navfn's are).
     """
-    a = np.asarray(a, dtype=np.int64).reshape(-1, 2)
-    d = np.asarray(b, dtype=np.int64).reshape(-1, 2) - a
+    a = np.ascontiguousarray(a, dtype=np.int64).reshape(-1, 2)
+    d = np.ascontiguousarray(b, dtype=np.int64).reshape(-1, 2) - a
     if len(d) == 0:
         return np.zeros(0)
+    grid = np.ascontiguousarray(cost_grid, dtype=np.float64)
+    h, w = grid.shape
+    ends = np.concatenate((a, a + d))
+    if ends.min() < 0 or ends[:, 0].max() >= h or ends[:, 1].max() >= w:
+        raise ValueError(f"segment ends must be cells of the {h}x{w} grid")
+    if enabled() if compiled is None else compiled:
+        out = np.empty(len(d))
+        _segment_costs_kernel(grid.reshape(-1), w, a, d, out)
+        return out
     m = 2 * np.abs(d).max(axis=1) + 1  # samples per segment (>= 1)
     starts = np.concatenate(([0], np.cumsum(m)[:-1]))
     seg = np.repeat(np.arange(len(d)), m)
@@ -310,10 +323,35 @@ def segment_costs(cost_grid: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nda
     # rows and columns apart and one flat gather: about 2.5x faster than (K, 2) points
     rows = np.rint(a[seg, 0] + t * d[seg, 0])
     cols = np.rint(a[seg, 1] + t * d[seg, 1])
-    flat = (rows * cost_grid.shape[1] + cols).astype(np.intp)
-    c: np.ndarray = np.take(np.ascontiguousarray(cost_grid).reshape(-1), flat)
+    flat = (rows * w + cols).astype(np.intp)
+    c: np.ndarray = np.take(grid.reshape(-1), flat)
     # samples are uniform along each line, so their mean is the line's mean cost
     return np.add.reduceat(c, starts) / m * np.hypot(d[:, 0], d[:, 1])
+
+
+@jit
+def _segment_costs_kernel(flat: np.ndarray, w: int, a: np.ndarray, d: np.ndarray,
+                          out: np.ndarray) -> None:  # pragma: no cover - compiled (the numpy path is its twin)
+    """``segment_costs``' compiled path: ``out[k]`` for the segment ``a[k] -> a[k] + d[k]`` of a flat grid."""
+    for k in range(a.shape[0]):
+        d0, d1 = int(d[k, 0]), int(d[k, 1])
+        m = 2 * max(abs(d0), abs(d1)) + 1
+        denom = max(m - 1, 1)
+        total = 0.0
+        for j in range(m):
+            t = j / denom
+            r = np.rint(a[k, 0] + t * d0)
+            c = np.rint(a[k, 1] + t * d1)
+            total += flat[int(r * w + c)]
+        out[k] = total / m * math.hypot(d0, d1)
+
+
+def _warm_up() -> None:
+    """Compile (or load) ``segment_costs``' kernel on the argument types it passes."""
+    segment_costs(np.full((2, 3), 50.0), np.array([[0, 0]]), np.array([[1, 2]]), compiled=True)
+
+
+register_warm_up("planner.segment_costs", _warm_up)
 
 
 def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray, epsilon: float = 5.0, reach: int = 4,

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from nimblenav.nav import dijkstra
+from nimblenav.nav import planner as planner_mod
 from nimblenav.nav.costmap import Costmap
 from nimblenav.nav.params import CostmapParams, NavfnParams
 from nimblenav.nav.planner import (
@@ -28,13 +29,15 @@ HAVE_NUMBA = importlib.util.find_spec("numba") is not None
 
 
 def use_engine(monkeypatch: pytest.MonkeyPatch, name: str) -> None:
-    """Make every search the test builds the compiled kernel (``"compiled"``) or scikit-image's MCP (``"numpy"``).
+    """Make every search the test builds the compiled kernel (``"compiled"``) or scikit-image's MCP (``"numpy"``),
+    and the smoothing's ``segment_costs`` its compiled kernel or its numpy path.
 
     With ``NIMBLENAV_NUMBA=0`` the "compiled" case runs the kernels as plain Python: slow, same results.
     """
     if name == "compiled" and not HAVE_NUMBA:
         pytest.skip("numba is not installed: only the numpy path applies")
     monkeypatch.setattr(dijkstra, "enabled", lambda: name == "compiled")
+    monkeypatch.setattr(planner_mod, "enabled", lambda: name == "compiled")  # segment_costs
 
 
 @pytest.fixture(autouse=True, params=["compiled", "numpy"])
@@ -239,3 +242,32 @@ def test_segment_costs_match_a_per_line_reference() -> None:
         ref = grid[pts[:, 0], pts[:, 1]].mean() * math.hypot(*d)
         assert got[k] == pytest.approx(ref) if math.isfinite(ref) else got[k] == math.inf
     assert got[1] == math.inf  # the diagonal passes the impassable cell
+
+
+@pytest.mark.parametrize("whole", [True, False], ids=["navfn-costs", "float-costs"])
+def test_segment_costs_compiled_and_numpy_paths_agree(whole: bool) -> None:
+    """The same samples on both paths: equal sums on whole-number costs, to rounding on others."""
+    if not HAVE_NUMBA:
+        pytest.skip("numba is not installed: only the numpy path applies")
+    rng = np.random.default_rng(11 if whole else 12)
+    for _ in range(60):
+        h, w = (int(v) for v in rng.integers(1, 40, 2))
+        grid = np.floor(50 + rng.random((h, w)) * 200) if whole else rng.random((h, w)) * 100
+        grid[rng.random((h, w)) < 0.1] = math.inf
+        k = int(rng.integers(0, 30))
+        a = np.column_stack((rng.integers(0, h, k), rng.integers(0, w, k)))
+        b = np.column_stack((rng.integers(0, h, k), rng.integers(0, w, k)))
+        fast = segment_costs(grid, a, b, compiled=True)
+        ref = segment_costs(grid, a, b, compiled=False)
+        assert fast.shape == ref.shape == (k,)
+        finite = np.isfinite(ref)
+        assert np.array_equal(np.isfinite(fast), finite)
+        if whole:
+            assert np.array_equal(fast[finite], ref[finite])
+        else:
+            assert np.allclose(fast[finite], ref[finite], rtol=1e-13, atol=0.0)
+
+
+def test_segment_costs_refuse_ends_off_the_grid() -> None:
+    with pytest.raises(ValueError, match="cells of the 3x4 grid"):
+        segment_costs(np.ones((3, 4)), np.array([[0, 0]]), np.array([[3, 0]]))
