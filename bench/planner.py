@@ -5,8 +5,9 @@ into an inflated global costmap with the shipped TurtleBot3 parameters (inflatio
 3.0, Burger footprint), and planned corner to corner: the worst case, the search settles most of
 the free space. Times are the full ``NavfnPlanner.make_plan`` (navfn cost translation, search,
 smoothing), median wall (and CPU) time of ``--runs``, for the path the planner uses (the numba
-kernel of ``nimblenav/nav/dijkstra.py`` where numba is installed and not turned off) and, side by
-side in the same run, for scikit-image's MCP (the numpy path):
+kernels, ``nimblenav/nav/dijkstra.py``'s search and the smoothing's ``segment_costs``, where numba
+is installed and not turned off) and, side by side in the same run, for the numpy path
+(scikit-image's MCP and the numpy ``segment_costs``: ``NavfnPlanner(compiled=False)``):
 
 * cold (default, exact): the costmap changed since the last plan (every run alternates between
   the maze costmap and a copy with one off-path cell's cost raised), planner kept as move_base

@@ -355,7 +355,7 @@ register_warm_up("planner.segment_costs", _warm_up)
 
 
 def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray, epsilon: float = 5.0, reach: int = 4,
-                 max_rounds: int = 1) -> np.ndarray:
+                 max_rounds: int = 1, compiled: Optional[bool] = None) -> np.ndarray:
     """Pull the 8-connected path taut with straight segments that never cost more than the path.
 
     OpenCV's Douglas-Peucker (``approxPolyDP``, ``epsilon`` cells) proposes the vertices; each
@@ -363,7 +363,8 @@ def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray, epsilon: float = 5.0,
     inflation) is split at its middle path cell, all segments checked in one batch per round,
     until every segment passes (a one-cell step is the path itself, so this ends). Up to
     ``max_rounds`` rounds then skip vertices: from each kept vertex to the farthest of the next
-    ``reach`` whose straight line costs no more than the path between them.
+    ``reach`` whose straight line costs no more than the path between them. ``compiled`` picks
+    :func:`segment_costs`' path (None: :func:`nimblenav.compiled.enabled`).
     """
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     n = len(cells)
@@ -383,7 +384,8 @@ def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray, epsilon: float = 5.0,
     i, j = idx[:-1], idx[1:]
     added = []
     while len(i):
-        bad = ((j - i) > 1) & ~(segment_costs(cost_grid, cells[i], cells[j]) <= (cum[j] - cum[i]) * (1 + 1e-9))
+        passes = segment_costs(cost_grid, cells[i], cells[j], compiled) <= (cum[j] - cum[i]) * (1 + 1e-9)
+        bad = ((j - i) > 1) & ~passes
         i, j = i[bad], j[bad]
         mid = (i + j) // 2
         added.append(mid)
@@ -400,7 +402,7 @@ def smooth_cells(cost_grid: np.ndarray, cells: np.ndarray, epsilon: float = 5.0,
         ii, jj = ii[sel], ii[sel] + mm[sel]
         i, j = idx[ii], idx[jj]
         ok = np.zeros((nv, reach + 1), dtype=bool)
-        ok[ii, jj - ii] = segment_costs(cost_grid, cells[i], cells[j]) <= (cum[j] - cum[i]) * (1 + 1e-9)
+        ok[ii, jj - ii] = segment_costs(cost_grid, cells[i], cells[j], compiled) <= (cum[j] - cum[i]) * (1 + 1e-9)
         far = np.where(ok.any(axis=1), reach - np.argmax(ok[:, ::-1], axis=1), 1).tolist()
         kept, v = [0], 0
         while v < nv - 1:
@@ -446,7 +448,7 @@ class NavfnPlanner:
         self.params = params or NavfnParams()
         self.coarse_factor = coarse_factor
         self.smooth = smooth
-        self.compiled = compiled  # the exact search's kernel: None = nimblenav.compiled decides (see GoalSearch)
+        self.compiled = compiled  # the search's and the smoothing's kernels: None = nimblenav.compiled decides
         self._lock = threading.Lock()  # the action thread and the plan services share the cache
         self._cached_costs: Optional[np.ndarray] = None
         self._cached_allow_unknown = self.params.allow_unknown
@@ -500,7 +502,7 @@ class NavfnPlanner:
                 cost_grid[s[1], s[0]] = COST_NEUTRAL + COST_FACTOR * FREE_SPACE
             try:
                 if cells is not None:
-                    pts = smooth_cells(cost_grid, cells) if self.smooth else cells.astype(float)
+                    pts = smooth_cells(cost_grid, cells, compiled=self.compiled) if self.smooth else cells.astype(float)
             finally:
                 if self.coarse_factor <= 1:
                     cost_grid[s[1], s[0]] = saved
