@@ -166,7 +166,7 @@ def bench_size(size: int, runs: int, use_kernel: bool) -> Tuple[float, Optional[
     ms_new = median_ms(lambda: NavfnPlanner().make_plan(cm, start, goal), runs)
     ms_warm = median_ms(lambda: warm.make_plan(cm, start, goal), runs)
     ms_fast = median_ms(lambda: NavfnPlanner(coarse_factor=4).make_plan(cm, start, goal), runs)
-    name = "numba kernel" if use_kernel else "scikit-image MCP"
+    name = "numba kernels" if use_kernel else "scikit-image MCP"
     print(f"{size}x{size}: exact ({name}, the planner's path) cold {ms_cold[0]:.1f} ms (cpu {ms_cold[1]:.1f}; "
           f"search alone {ms_search[0]:.1f} ms, cpu {ms_search[1]:.1f}), "
           f"new planner {ms_new[0]:.1f} ms (cpu {ms_new[1]:.1f}), warm {ms_warm[0]:.1f} ms "
@@ -179,7 +179,8 @@ def bench_size(size: int, runs: int, use_kernel: bool) -> Tuple[float, Optional[
     sk_length = float(np.hypot(*np.diff(sk_plan.poses[:, :2], axis=0).T).sum())
     print(f"{size}x{size}: exact (scikit-image MCP, the numpy path) cold {sk_cold[0]:.1f} ms "
           f"(cpu {sk_cold[1]:.1f}; search alone {sk_search[0]:.1f} ms, cpu {sk_search[1]:.1f}), path "
-          f"{sk_length:.2f} m; numba kernel {sk_cold[0] / ms_cold[0]:.1f}x faster cold")
+          f"{sk_length:.2f} m; numba kernels {sk_cold[1] / ms_cold[1]:.1f}x faster cold (cpu time; wall "
+          f"{sk_cold[0] / ms_cold[0]:.1f}x)")
     return ms_cold[0], sk_cold[0]
 
 
