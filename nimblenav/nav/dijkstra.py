@@ -11,13 +11,18 @@ searches run from one seed (the planner's goal), stop once every requested end c
 * ``trace`` flat (row-major) int: per cell, the index ``k`` of the step that reached it, so its
   predecessor is ``i - steps[k]``; ``-1`` marks the seed and ``-2`` a cell never reached.
 
-:class:`CompiledSearch` is a binary heap with decrease-key, compiled with numba
-(:mod:`nimblenav.compiled`); :class:`MCPSearch` is scikit-image's MCP, the path used when numba
-is missing or turned off (``NIMBLENAV_NUMBA=0``). Both are exact, so their cumulative costs agree
-(to rounding) on every cell both settle; where two paths tie, each may trace a different one.
-:func:`make_search` picks one. A search object is built once per grid shape and reads the costs
-from the caller's buffer at every :meth:`run`, so a changed costmap written into that buffer is
-searched without any set-up.
+:class:`CompiledSearch` is compiled with numba (:mod:`nimblenav.compiled`): a bucket queue
+(Dinitz: buckets half the cheapest step wide, so a bucket's cells are all final and each queue
+operation is O(1)) where the passable costs are positive and of a modest spread, as navfn's
+50..253 are, else a binary heap with decrease-key. :class:`MCPSearch` is scikit-image's MCP, the
+path used when numba is missing or turned off (``NIMBLENAV_NUMBA=0``). All are exact, so their
+cumulative costs agree (to rounding; bit for bit where the same predecessor wins) on every cell
+they both settle; where two paths tie, each may trace a different one, and which cells besides
+the ends a stopped search has settled differs at the edge (a bucket settles in any order). In
+all, a finite ``cum`` is final. :func:`make_search` picks one. A search object is built once per
+grid shape and reads the costs from the caller's buffer at every :meth:`run`, so a changed
+costmap written into that buffer is searched without any set-up. On the planner's benchmark
+mazes the compiled search is about 4x faster than MCP's ``find_costs`` (``bench/planner.py``).
 """
 from __future__ import annotations
 
@@ -358,6 +363,8 @@ class CompiledSearch:
         self._queue = queue
         h, w = costs.shape
         size = h * w
+        if size >= 2 ** 31:
+            raise ValueError(f"a {h}x{w} grid has more cells than the kernel's int32 links hold: use MCPSearch")
         self.steps = OFFSETS[:, 0] * w + OFFSETS[:, 1]
         self._cum = np.empty(size, dtype=np.float64)
         self._trace = np.empty(size, dtype=np.int8)
