@@ -11,18 +11,19 @@ path's cost (navfn's gradient descent gives the same kind of smooth path), and r
 cell like navfn's output.
 
 Speed (``bench/planner.py``, maze corner to corner, a plan after a costmap change: the search
-settles about 88 k cells at 384x384, 1.5 M at 2000x2000). The kernel is a bucket queue (navfn's
-costs span 50..253, so buckets of half the cheapest step are exact with O(1) queue operations);
-:class:`GoalSearch` keeps one search per costmap shape reading the costs from one buffer, as navfn
-keeps its arrays while the size is unchanged, and the traceback walks the search's own array.
-Measured on a 2-core AMD EPYC (avx2, no avx512) shared with other jobs (load 3 to 11), both paths
-in the same runs, medians of four runs of the benchmark's medians, CPU time (wall time swung 2 to
-4x with the load): 384x384 17 ms with the kernel (search alone 8 to 13 ms) against 50 ms with MCP;
-2000x2000 224 ms against 895 ms; the least-loaded run gave 14.8 ms (wall) against 77 ms and 265 ms
-against 965 ms. The kernel's search is about 4x faster than ``find_costs``; what follows it
-(smoothing, poses: 5 to 10 ms and 60 to 85 ms CPU here) is now a third or more of a cold plan.
-MCP's cold plan measured 22 ms at 384x384 on a quiet machine, about 3x less than here, so the
-issue's 10 ms and 200 ms targets look within reach there, but these runs did not show them.
+settles about 88 k cells at 384x384, 1.5 M at 2000x2000). The search is a bucket queue (navfn's
+costs span 50..253, so buckets of half the cheapest step are exact with O(1) queue operations) and
+the smoothing's line checks (:func:`segment_costs`) are compiled too; :class:`GoalSearch` keeps one
+search per costmap shape reading the costs from one buffer, as navfn keeps its arrays while the
+size is unchanged, and the traceback walks the search's own array. Measured on a 2-core AMD EPYC
+(avx2, no avx512) shared with other jobs (load about 5), both paths in the same runs, medians of
+three runs: 384x384 16.2 ms wall, 11.4 ms CPU (search alone 8.5 ms CPU) against 61.0 ms wall, 40.3
+ms CPU with the numpy path (MCP and numpy smoothing); 2000x2000 281 ms wall, 189 ms CPU (search 155
+ms) against 1142 ms wall, 759 ms CPU: 3.5 to 4x faster. Kernels compile or load from numba's cache
+in about 1 s, once per process, before the first plan (:func:`nimblenav.compiled.warm_up`). The
+issue's targets (10 ms and 200 ms) are met in CPU time at 2000x2000 only, on this loaded machine;
+MCP's cold plan took 22 ms at 384x384 on a quiet one, about 3x less than here, where the kernels
+would come to about 5 ms, but no quiet run showed it.
 
 ``coarse_factor > 1`` (opt-in; the default is the exact search) first plans on a grid
 ``coarse_factor`` times coarser whose blocks are passable only when wholly free, then runs scipy's
