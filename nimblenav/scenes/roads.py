@@ -232,6 +232,7 @@ def make_road_scene(
     trees: float = 1.0,
     buildings: float = 1.0,
     noise: float = 1.0,
+    resolution_m: float = 1.0,
 ) -> RoadScene:
     """Generate one Massachusetts-Roads-style aerial tile at ~1 m/px.
 
@@ -240,12 +241,16 @@ def make_road_scene(
         seed: every random choice derives from it; the same seed gives the same scene.
         trees, buildings: density multipliers (0 disables trees / roofs, driveways and lots).
         noise: sensor-noise multiplier (0 gives a clean rendering).
+        resolution_m: the ground sample distance the scene is declared at (metres per pixel);
+            the pixels do not change (the demo declares a model town at 0.1 m/px).
 
     Returns:
         A :class:`RoadScene` with the image and the exact road ground truth.
     """
     if width < 16 or height < 16:
         raise ValueError(f"make_road_scene: width and height must be >= 16 px, got {width}x{height}")
+    if not resolution_m > 0:
+        raise ValueError(f"make_road_scene: resolution_m must be > 0, got {resolution_m}")
     if min(trees, buildings, noise) < 0:
         raise ValueError("make_road_scene: trees, buildings and noise must be >= 0")
     rng = np.random.default_rng(seed)
@@ -385,5 +390,5 @@ def make_road_scene(
 
     return RoadScene(
         image=image, road=road, centerline=label_u8 > 0, occluded=occluded,
-        roads=segments, seed=int(seed),
+        roads=segments, seed=int(seed), resolution_m=float(resolution_m),
     )

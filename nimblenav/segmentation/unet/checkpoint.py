@@ -3,6 +3,9 @@
 Saved atomically (temp file + rename) so a crash mid-save never destroys the previous
 checkpoint; loaded with ``torch.load(weights_only=True)``, which refuses pickled code, and
 checked against the model before use, with errors that say what does not match.
+
+One checkpoint ships inside the package (:data:`SHIPPED_CHECKPOINT`, fp16 weights written by
+:func:`save_compact`, see docs/unet.md): :func:`resolve_checkpoint` gives it when no path is named.
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ from typing import Any, Dict, Optional
 import torch
 
 from nimblenav.io_utils import atomic_write_bytes
+from nimblenav.segmentation.unet import SHIPPED_CHECKPOINT
 from nimblenav.segmentation.unet.model import UNet
 
 FORMAT = "nimblenav-unet"
@@ -38,13 +42,43 @@ def save_checkpoint(path: str, model: UNet, **state: Any) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def save_compact(path: str, model: UNet, **meta: Any) -> None:
+    """Write ``model`` for shipping: fp16 floating-point weights, no optimiser state, plus ``meta``.
+
+    Why fp16: half the size of fp32, and the network's masks do not change (the loader casts the
+    weights back to fp32; tested against the fp32 checkpoint).
+    """
+    small = {k: (v.detach().cpu().half() if v.is_floating_point() else v.detach().cpu())
+             for k, v in model.state_dict().items()}
+    payload: Dict[str, Any] = {
+        "format": FORMAT, "version": VERSION, "model_config": dict(model.config), "model_state": small,
+        "input": dict(INPUT_CONVENTION), "weights_dtype": "float16",
+    }
+    payload.update(meta)
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def resolve_checkpoint(path: Optional[str] = None) -> str:
+    """``path``, or the shipped checkpoint when ``path`` is None or empty (FileNotFoundError if it is gone)."""
+    if path:
+        return os.fspath(path)
+    if not os.path.isfile(SHIPPED_CHECKPOINT):
+        raise FileNotFoundError(
+            f"the shipped U-Net checkpoint {SHIPPED_CHECKPOINT!r} is missing (a broken install?): "
+            "reinstall nimblenav, or name one with --checkpoint (scripts/train_unet writes them)"
+        )
+    return SHIPPED_CHECKPOINT
+
+
 def load_checkpoint(path: str, map_location: str = "cpu") -> Dict[str, Any]:
     """Read and sanity-check a checkpoint file; see :class:`CheckpointError`."""
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise FileNotFoundError(
-            f"U-Net checkpoint {path!r} does not exist: train one with scripts/train_unet "
-            "(no pretrained weights ship with NimbleNav; see docs/unet.md)"
+            f"U-Net checkpoint {path!r} does not exist: train one with scripts/train_unet, or leave "
+            "the checkpoint out to use the one that ships with NimbleNav (see docs/unet.md)"
         )
     try:
         payload = torch.load(path, map_location=map_location, weights_only=True)
@@ -84,7 +118,10 @@ def build_model(payload: Dict[str, Any], source: str = "checkpoint") -> UNet:
             f"unexpected {unexpected[:5]}{'...' if len(unexpected) > 5 else ''}, "
             f"shape mismatches {shapes[:5]}"
         )
-    model.load_state_dict(state)
+    try:  # load_state_dict casts fp16 (shipped) weights to the model's fp32
+        model.load_state_dict(state)
+    except RuntimeError as exc:
+        raise CheckpointError(f"{source}: weights cannot be loaded: {exc}") from exc
     return model.eval()
 
 

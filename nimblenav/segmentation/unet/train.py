@@ -7,9 +7,10 @@ local Massachusetts Roads copy (``--data``) or generated road scenes (``--synthe
 Each epoch writes, atomically, into ``--out``: ``last.pt`` (everything needed to resume),
 ``best.pt`` when the chosen validation metric improves, ``history.csv`` / ``history.json``
 and the per-epoch curves ``loss.png``, ``iou.png``, ``dice.png`` (the paper's Figs. 7 and 8).
-``--resume`` continues from ``last.pt``. ``--evaluate CKPT`` scores a checkpoint on full tiles
-of a split with road IoU, Dice/F1, pixel accuracy, two-class mean IoU and Mnih's relaxed
-breakeven (rho = 3).
+``--resume`` continues from ``last.pt``; ``--compact CKPT OUT`` writes a checkpoint's weights
+as fp16 for shipping (the package's own checkpoint was made so: docs/unet.md).
+``--evaluate CKPT`` scores a checkpoint on full tiles of a split with road IoU, Dice/F1, pixel
+accuracy, two-class mean IoU and Mnih's relaxed breakeven (rho = 3).
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from nimblenav.io_utils import atomic_write_bytes, atomic_write_text
-from nimblenav.segmentation.unet.checkpoint import load_checkpoint, load_model, save_checkpoint
+from nimblenav.segmentation.unet.checkpoint import load_checkpoint, load_model, save_checkpoint, save_compact
 from nimblenav.segmentation.unet.data import (
     AugmentParams,
     MassachusettsRoads,
@@ -156,6 +157,33 @@ def _plot(history: List[Dict[str, Any]], out_dir: str) -> None:
         atomic_write_bytes(os.path.join(out_dir, f"{key}.png"), buf.getvalue())
 
 
+def plot_curves(history: List[Dict[str, Any]], path: str, title: str = "") -> None:
+    """One PNG with the four training curves: loss, road IoU, Dice (train and val), val relaxed breakeven."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    epochs = [r["epoch"] for r in history]
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.4), dpi=90)
+    panels = (("loss", "BCE + alpha*(1-Dice) loss", ("train", "val")), ("iou", "road IoU", ("train", "val")),
+              ("dice", "road Dice / F1", ("train", "val")), ("breakeven", "relaxed breakeven (rho=3)", ("val",)))
+    for ax, (key, name, splits) in zip(axes, panels):
+        for split in splits:
+            ax.plot(epochs, [r.get(f"{split}_{key}", float("nan")) for r in history], marker=".", label=split)
+        ax.set_xlabel("epoch")
+        ax.set_title(name)
+        ax.grid(alpha=0.3)
+        ax.legend()
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
 def _write_logs(history: List[Dict[str, Any]], out_dir: str, plots: bool) -> None:
     atomic_write_text(os.path.join(out_dir, "history.json"), json.dumps(history, indent=1))
     if history:
@@ -166,6 +194,7 @@ def _write_logs(history: List[Dict[str, Any]], out_dir: str, plots: bool) -> Non
         atomic_write_text(os.path.join(out_dir, "history.csv"), buf.getvalue())
     if plots and history:
         _plot(history, out_dir)
+        plot_curves(history, os.path.join(out_dir, "curves.png"))
 
 
 def _better(metric: str, value: float, best: Optional[float]) -> bool:
@@ -309,8 +338,59 @@ def evaluate_tiles(
     }
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    """CLI entry point of ``scripts/train_unet``."""
+#: Seed offset of the held-out test scenes: training uses ``seed``, validation ``seed + 7919``.
+TEST_SEED_OFFSET = 104729
+
+
+def evaluate_synthetic(checkpoint: Optional[str], count: int, size: int, seed: int,
+                       controlled: bool = True) -> Dict[str, Dict[str, float]]:
+    """Score a checkpoint (None: the shipped one) on ``count`` held-out generated road scenes.
+
+    The scenes use seed ``seed + TEST_SEED_OFFSET``, so with the training run's ``seed`` they were
+    seen neither in training nor in validation. With ``controlled`` the controlled pipeline
+    (``nimblenav.segmentation.controlled.free_space``, default parameters, and with
+    ``roi_mode="none"``) is scored on the same scenes against the same road truth. Pixel counts
+    are pooled over the scenes.
+    """
+    from nimblenav.segmentation.unet.checkpoint import resolve_checkpoint
+    from nimblenav.segmentation.unet.infer import Segmenter
+
+    seg = Segmenter(load_model(resolve_checkpoint(checkpoint)), fast=False)
+    scenes = SyntheticRoads(count, size, seed + TEST_SEED_OFFSET)
+    methods: Dict[str, Any] = {"unet": seg.predict_proba}
+    if controlled:
+        from nimblenav.segmentation import controlled as ctl
+
+        methods["controlled"] = lambda image: ctl.free_space(image).astype(np.float32)
+        # its default keeps the largest enclosed region (an arena's floor); without that ROI step
+        no_roi = ctl.ControlledParams(roi_mode="none")
+        methods["controlled_roi_none"] = lambda image: ctl.free_space(image, no_roi).astype(np.float32)
+    out: Dict[str, Dict[str, float]] = {}
+    for name, predict in methods.items():
+        conf, rb = Confusion(), RelaxedBreakeven()
+        for i in range(count):
+            sc = scenes.scene(i)
+            prob = predict(sc.image)
+            conf = conf + confusion(prob > 0.5, sc.road)
+            rb.update(prob, sc.road)
+        out[name] = {"scenes": count, "size_px": size, "iou": conf.iou, "dice": conf.dice,
+                     "precision": conf.precision, "recall": conf.recall, "accuracy": conf.accuracy,
+                     "breakeven": rb.result().value}
+    return out
+
+
+def compact(checkpoint: str, out: str) -> None:
+    """Write ``checkpoint`` as a small shippable file: fp16 weights, config, history, no optimiser state."""
+    ck = load_checkpoint(checkpoint)
+    model = load_model(checkpoint)
+    keep = {k: ck[k] for k in ("epoch", "history", "best_metric", "best_value", "train_config") if k in ck}
+    save_compact(out, model, trained_on="generated road scenes (nimblenav.scenes.roads) only, "
+                 "never a real aerial photograph", **keep)
+    print(f"train_unet: {checkpoint} -> {out} ({os.path.getsize(out) / 1e6:.2f} MB, fp16 weights)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``train_unet`` argument parser."""
     d = TrainConfig()
     ap = argparse.ArgumentParser(prog="train_unet", description=__doc__.split("\n\n")[0])
     src = ap.add_argument_group("data (one of)")
@@ -341,15 +421,32 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--resume", action="store_true", help="continue from <out>/last.pt")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: default)")
-    ap.add_argument("--evaluate", metavar="CKPT", help="only score CKPT on --eval-split full tiles")
+    ap.add_argument("--evaluate", metavar="CKPT", help="only score CKPT ('shipped': the package's) on "
+                    "--eval-split full tiles, or with --synthetic N on N held-out generated scenes")
     ap.add_argument("--eval-split", default="test", choices=("train", "val", "test"))
-    args = ap.parse_args(argv)
+    ap.add_argument("--compact", nargs=2, metavar=("CKPT", "OUT"),
+                    help="only write CKPT's weights as fp16 with its config and history to OUT (for shipping)")
+    return ap
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """CLI entry point of ``scripts/train_unet``."""
+    args = build_parser().parse_args(argv)
     if args.threads > 0:
         torch.set_num_threads(args.threads)
     try:
+        if args.compact:
+            compact(*args.compact)
+            return 0
+        if args.evaluate and not args.data and args.synthetic:
+            ck = None if args.evaluate == "shipped" else args.evaluate
+            res_syn = evaluate_synthetic(ck, args.synthetic, args.synthetic_size, args.seed)
+            print(json.dumps(res_syn, indent=1))
+            return 0
         if args.evaluate:
             if not args.data:
-                raise ValueError("--evaluate needs --data (the Massachusetts Roads folder)")
+                raise ValueError("--evaluate needs --data (the Massachusetts Roads folder) or --synthetic N "
+                                 "(held-out generated scenes, compared with the controlled pipeline)")
             res = evaluate_tiles(args.evaluate, find_pairs(args.data, args.eval_split))
             print(json.dumps(res, indent=1))
             return 0
