@@ -10,7 +10,8 @@ weights. When ``margin`` covers the network's receptive field the result equals 
 prediction (tested); the default ``margin`` is a practical compromise for the 64->1024 network.
 
 ``free_space(image, checkpoint)`` is the entry point the map generator uses: True = road =
-free for a ground robot.
+free for a ground robot. Without a checkpoint it uses the one that ships with NimbleNav, and by
+default the engine measured fastest on this machine (:mod:`.engines`).
 """
 from __future__ import annotations
 
@@ -24,8 +25,9 @@ import numpy as np
 import torch
 
 from nimblenav.io_utils import atomic_write_bytes
-from nimblenav.segmentation.unet.checkpoint import CheckpointError, load_model
+from nimblenav.segmentation.unet.checkpoint import CheckpointError, load_model, resolve_checkpoint
 from nimblenav.segmentation.unet.data import image_to_tensor, tile_starts
+from nimblenav.segmentation.unet.engines import ENGINES, choose_engine
 from nimblenav.segmentation.unet.fast import FastUNet
 from nimblenav.segmentation.unet.model import UNet
 
@@ -55,6 +57,9 @@ class Segmenter:
         fast: use :class:`FastUNet` (folded BN, channels_last, bf16 where supported).
         precision: ``"auto"``, ``"bf16"`` or ``"fp32"`` for the fast path.
         threshold: probability above which a pixel is road.
+        engine: None: the torch fast path with ``precision``; ``"auto"``: the engine measured
+            fastest on this machine within the mask bound; or a name from ``engines.ENGINES``
+            (one that fails to load falls back to torch with a log line). Only with ``fast``.
     """
 
     def __init__(
@@ -68,6 +73,7 @@ class Segmenter:
         precision: str = "auto",
         threshold: float = 0.5,
         jit: bool = False,
+        engine: Optional[str] = None,
     ) -> None:
         self.model = model.eval()
         self.multiple = model.multiple
@@ -82,8 +88,14 @@ class Segmenter:
         self.tile, self.overlap, self.margin = int(tile), int(overlap), int(margin)
         self.batch_size = max(1, int(batch_size))
         self.threshold = float(threshold)
-        self.net: torch.nn.Module = FastUNet(model, precision=precision, jit=jit) if fast else model
-        self.description = self.net.describe() if fast else "fp32-eager"
+        self.net: Any = model
+        self.description = "fp32-eager"
+        if fast and engine is not None:
+            self.net = choose_engine(model, engine)
+            self.description = self.net.describe()
+        elif fast:
+            self.net = FastUNet(model, precision=precision, jit=jit)
+            self.description = self.net.describe()
 
     def _forward(self, batch: torch.Tensor) -> torch.Tensor:
         with torch.inference_mode():
@@ -145,21 +157,22 @@ def get_segmenter(checkpoint: str, **kwargs) -> Segmenter:
 
 def free_space(
     image: np.ndarray,
-    checkpoint: Union[str, os.PathLike[str], Segmenter, UNet],
+    checkpoint: Union[None, str, os.PathLike[str], Segmenter, UNet] = None,
     threshold: float = 0.5,
     tile: int = 512,
     overlap: int = 128,
     margin: int = 32,
     fast: bool = True,
     precision: str = "auto",
+    engine: Optional[str] = "auto",
 ) -> np.ndarray:
     """Road (free-space) mask of a BGR uint8 aerial image: bool H x W, True = road = free.
 
     Args:
         image: BGR uint8 H x W x 3, any size (e.g. 1500 x 1500 or 1280 x 768).
-        checkpoint: a checkpoint path (loaded once and cached), a loaded :class:`UNet` or a
-            ready :class:`Segmenter` (its own settings then apply).
-        threshold, tile, overlap, margin, fast, precision: see :class:`Segmenter`.
+        checkpoint: a checkpoint path (loaded once and cached), None for the shipped one, a
+            loaded :class:`UNet` or a ready :class:`Segmenter` (its own settings then apply).
+        threshold, tile, overlap, margin, fast, precision, engine: see :class:`Segmenter`.
 
     Raises:
         FileNotFoundError / CheckpointError: the checkpoint is missing or does not fit.
@@ -167,14 +180,14 @@ def free_space(
     """
     kwargs: Dict[str, Any] = {
         "tile": tile, "overlap": overlap, "margin": margin, "fast": fast, "precision": precision,
-        "threshold": threshold,
+        "threshold": threshold, "engine": engine,
     }
     if isinstance(checkpoint, Segmenter):
         seg = checkpoint
     elif isinstance(checkpoint, UNet):
         seg = Segmenter(checkpoint, **kwargs)
     else:
-        seg = get_segmenter(os.fspath(checkpoint), **kwargs)
+        seg = get_segmenter(resolve_checkpoint(None if checkpoint is None else os.fspath(checkpoint)), **kwargs)
     return seg.predict(image)
 
 
@@ -192,7 +205,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         description="Road segmentation with a trained NimbleNav U-Net: image(s) -> binary PNG mask(s).",
     )
     ap.add_argument("images", nargs="+", help="input images (any size, colour)")
-    ap.add_argument("--checkpoint", required=True, help="checkpoint from scripts/train_unet (best.pt)")
+    ap.add_argument("--checkpoint", help="checkpoint from scripts/train_unet (default: the shipped one, "
+                                         "trained on generated road scenes only)")
     ap.add_argument("--out-dir", default=".", help="where <stem>_road.png masks go (default: .)")
     ap.add_argument("--prob", action="store_true", help="also write <stem>_prob.png (probability x 255)")
     ap.add_argument("--threshold", type=float, default=0.5)
@@ -200,6 +214,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--overlap", type=int, default=128)
     ap.add_argument("--margin", type=int, default=32)
     ap.add_argument("--precision", choices=("auto", "bf16", "fp32"), default="auto")
+    ap.add_argument("--engine", choices=("auto", "torch", *ENGINES), default="auto",
+                    help="auto: the engine measured fastest on this machine (cached); torch: --precision")
     ap.add_argument("--slow", action="store_true", help="plain fp32 eager model (no fast path)")
     ap.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
     args = ap.parse_args(argv)
@@ -207,8 +223,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         torch.set_num_threads(args.threads)
     try:
         seg = Segmenter(
-            load_model(args.checkpoint), tile=args.tile, overlap=args.overlap, margin=args.margin,
-            fast=not args.slow, precision=args.precision, threshold=args.threshold,
+            load_model(resolve_checkpoint(args.checkpoint)), tile=args.tile, overlap=args.overlap,
+            margin=args.margin, fast=not args.slow, precision=args.precision, threshold=args.threshold,
+            engine=None if args.engine == "torch" else args.engine,
         )
     except (OSError, ValueError, RuntimeError) as exc:
         print(f"segment_unet: {exc}", file=sys.stderr)
