@@ -25,6 +25,7 @@
   <arg name="uav" default="" doc="vehicle connection string: if set, the map is live, made from each capture of the UAV (include/uav.launch; needs robots:=)"/>
   <arg name="uav_simulate" default="false" doc="with uav:=udpin:127.0.0.1:PORT, fly the fake vehicle and a simulated camera (no drone)"/>
   <arg name="method" default="controlled" doc="segmentation for image:=, controlled | unet"/>
+  <arg name="checkpoint" default="" doc="U-Net weights for method:=unet (empty: the checkpoint that ships with NimbleNav, trained on generated road scenes only)"/>
   <arg name="map_rule" default="refined" doc="controlled map for image:=, refined | paper (the paper's literal Otsu map)"/>
   <arg name="sigma_rule" default="opencv" doc="blur sigma for image:=, opencv (8.6, what the paper's code ran) | paper (its printed formula, 7.8)"/>
   <arg name="map_args" default="" doc="extra generate_map options for image:= (e.g. --scale ..., --checkpoint ..., --relative-threshold ...); they win over the args above"/>
@@ -44,7 +45,7 @@
   <!-- 1. The map, from an overhead image if one is given (generated before anything starts). -->
   <arg name="_generated_map" value="$(arg out_dir)/generated_map"/>
   <param if="$(eval image != '')" name="/nimblenav/generated_map"
-         command="$(find nimblenav)/scripts/generate_map --image '$(arg image)' --method $(arg method) --map-rule $(arg map_rule) --sigma-rule $(arg sigma_rule) --out '$(arg _generated_map)' $(arg map_args)"/>
+         command="$(find nimblenav)/scripts/generate_map --image '$(arg image)' --method $(arg method) --checkpoint '$(arg checkpoint)' --map-rule $(arg map_rule) --sigma-rule $(arg sigma_rule) --out '$(arg _generated_map)' $(arg map_args)"/>
   <arg name="_map" value="$(eval map if image == '' else _generated_map + '.yaml')"/>
 
   <!-- 2. The fleet, expanded now into $(arg _fleet) (one file per launch: $(anon) keeps
@@ -59,6 +60,7 @@
     <arg name="uav" value="$(arg uav)"/>
     <arg name="robots" value="$(arg robots)"/>
     <arg name="method" value="$(arg method)"/>
+    <arg name="checkpoint" value="$(arg checkpoint)"/>
     <arg name="map_rule" value="$(arg map_rule)"/>
     <arg name="sigma_rule" value="$(arg sigma_rule)"/>
     <arg name="out_dir" value="$(arg out_dir)"/>

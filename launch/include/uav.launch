@@ -21,6 +21,7 @@
   <arg name="auto_capture_altitude" default="0.0" doc="> 0: capture once on reaching this height (m)"/>
   <arg name="match" default="nearest" doc="markers to robots: nearest (rough poses) | colour (fleet colours)"/>
   <arg name="method" default="controlled"/>
+  <arg name="checkpoint" default="" doc="U-Net weights for method:=unet (empty: the shipped checkpoint)"/>
   <arg name="map_rule" default="refined" doc="refined | paper"/>
   <arg name="sigma_rule" default="opencv" doc="opencv | paper"/>
   <arg name="out_dir" default="$(eval optenv('ROS_HOME', env('HOME') + '/.ros') + '/nimblenav')"/>
@@ -44,6 +45,7 @@
     <param name="image_topic" value="/uav_bridge/image"/>
     <param name="gsd_topic" value="/uav_bridge/gsd"/>
     <param name="method" value="$(arg method)"/>
+    <param name="checkpoint" value="$(arg checkpoint)" if="$(eval method == 'unet')"/>
     <param name="map_rule" value="$(arg map_rule)" if="$(eval method == 'controlled')"/>
     <param name="sigma_rule" value="$(arg sigma_rule)" if="$(eval method == 'controlled')"/>
     <param name="fit" value="grow"/>

@@ -25,6 +25,12 @@ RVIZ_PNG, GRAPH_DOT, DISPATCHER_SUMMARY = "rviz.png", "ros_graph.dot", "dispatch
 #: costmap inflation too little room to turn, and move_base's local planner gives up in corners.
 ARENA_SIZE_M, MAZE_CELLS = 4.0, 5
 
+#: The generated road scene --method unet maps when no --image is given: a Massachusetts-style
+#: tile (nimblenav.scenes.roads) of this many pixels, declared at this ground sample distance.
+#: Why 0.1 m/px and not the tiles' 1 m/px: at TurtleBot scale (a model town 16 m across) its
+#: 6-26 px roads are 0.6-2.6 m wide, room for a Burger, and goals are a minute's drive apart.
+ROAD_SCENE_PX, ROAD_SCENE_M_PER_PX = 160, 0.1
+
 class DemoError(ValueError):
     """Input the demo cannot run with; the message says what to change."""
 
@@ -66,7 +72,8 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     src = p.add_argument_group("image and map")
     src.add_argument("--image", help="your own overhead picture (default: a generated arena scene "
-                                     "with a hard shadow and a TurtleBot-sized marker)")
+                                     "with a hard shadow and a TurtleBot-sized marker; with --method unet "
+                                     f"a generated road scene, {ROAD_SCENE_PX} px at {ROAD_SCENE_M_PER_PX} m/px)")
     src.add_argument("--scene-seed", "--seed", type=int, default=0, dest="scene_seed",
                      help="seed of the generated arena scene (ignored with --image)")
     src.add_argument("--arena-size", type=float, default=ARENA_SIZE_M, dest="arena_size_m", metavar="M",
@@ -78,8 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "generated arena, the map and the robots' poses come from that picture (scale from "
                           "the flight's GSD), and a second capture after a new obstacle updates every robot's map")
     src.add_argument("--method", choices=("controlled", "unet"), default="controlled",
-                     help="segmentation: the paper's OpenCV pipeline, or the U-Net (needs --checkpoint)")
-    src.add_argument("--checkpoint", help="U-Net weights file (from train_unet) for --method unet")
+                     help="segmentation: the paper's OpenCV pipeline, or the U-Net (roads = free)")
+    src.add_argument("--checkpoint", help="U-Net weights file (from train_unet) for --method unet (default: "
+                                          "the one that ships with NimbleNav, trained on generated road scenes)")
     src.add_argument("--scale", default="auto", help=f"map scale, as generate_map takes it: {SCALE_SYNTAX}")
     src.add_argument("--fast", action="store_true", help="the controlled pipeline's fast path")
     src.add_argument("--map-rule", choices=MAP_RULES, default="refined",
@@ -145,11 +153,10 @@ def _check_sources(args: argparse.Namespace) -> None:
     """The picture, the segmentation and its weights exist and go together."""
     if args.image is not None and not os.path.isfile(args.image):
         raise DemoError(f"--image {args.image}: no such file")
-    if args.method == "unet":
-        if not args.checkpoint:
-            raise DemoError("--method unet needs --checkpoint (the weights train_unet wrote)")
-        if not os.path.isfile(args.checkpoint):
-            raise DemoError(f"--checkpoint {args.checkpoint}: no such file")
+    if args.checkpoint and args.method != "unet":
+        raise DemoError("--checkpoint is the U-Net's weights: it needs --method unet")
+    if args.checkpoint and not os.path.isfile(args.checkpoint):
+        raise DemoError(f"--checkpoint {args.checkpoint}: no such file")
     if args.method != "controlled" and (args.map_rule, args.sigma_rule) != ("refined", "opencv"):
         raise DemoError(f"--map-rule and --sigma-rule choose the controlled pipeline's map, not --method {args.method}")
 

@@ -17,7 +17,16 @@ import numpy as np
 import yaml
 
 from nimblenav.demo.display import write_png
-from nimblenav.demo.options import MAP_STEM, MISSION_YAML, OVERHEAD_PNG, ROBOTS_YAML, DemoError, DemoOptions
+from nimblenav.demo.options import (
+    MAP_STEM,
+    MISSION_YAML,
+    OVERHEAD_PNG,
+    ROAD_SCENE_M_PER_PX,
+    ROAD_SCENE_PX,
+    ROBOTS_YAML,
+    DemoError,
+    DemoOptions,
+)
 from nimblenav.demo.plan import (
     NoRoomError,
     RobotPlan,
@@ -42,6 +51,8 @@ def overhead_image(opts: DemoOptions) -> Tuple[np.ndarray, Dict[str, Any]]:
             return load_image(opts.image), {"source": "file", "path": os.path.abspath(opts.image)}
         except (OSError, ValueError) as exc:
             raise DemoError(f"--image: {exc}") from None
+    if opts.method == "unet":
+        return road_scene(opts.scene_seed)
     from nimblenav.scenes.arena import make_arena_scene
 
     scene = make_arena_scene(seed=opts.scene_seed, shadow=True, marker=True, arena_size_m=opts.arena_size_m,
@@ -52,17 +63,31 @@ def overhead_image(opts: DemoOptions) -> Tuple[np.ndarray, Dict[str, Any]]:
                          "marker_box": list(scene.marker_box) if scene.marker_box else None,
                          "true_free": scene.free}
 
-def make_map(image: np.ndarray, opts: DemoOptions, out_dir: str) -> GeneratedMap:
-    """Segment, scale and write ``<out_dir>/map.pgm`` + ``map.yaml``; DemoError if it cannot."""
+def road_scene(seed: int) -> Tuple[np.ndarray, Dict[str, Any]]:
+    """The generated road scene ``--method unet`` maps without ``--image``; its GSD gives the scale."""
+    from nimblenav.scenes.roads import make_road_scene
+
+    scene = make_road_scene(ROAD_SCENE_PX, ROAD_SCENE_PX, seed=seed, resolution_m=ROAD_SCENE_M_PER_PX)
+    return scene.image, {"source": "generated road scene (Massachusetts-style, at TurtleBot scale)",
+                         "seed": seed, "size_px": ROAD_SCENE_PX, "true_m_per_px": scene.resolution_m,
+                         "scale": f"mpp:{scene.resolution_m}", "true_free": scene.road}
+
+
+def make_map(image: np.ndarray, opts: DemoOptions, out_dir: str, known_scale: Optional[str] = None) -> GeneratedMap:
+    """Segment, scale and write ``<out_dir>/map.pgm`` + ``map.yaml``; DemoError if it cannot.
+
+    ``known_scale``: the generated scene's own scale (its GSD), used when ``--scale`` is auto.
+    """
     # The rules only mean something to the controlled pipeline (options_from_args refuses others).
     rules = {"map_rule": opts.map_rule, "sigma_rule": opts.sigma_rule} if opts.method == "controlled" else {}
-    config = GeneratorConfig(method=opts.method, checkpoint=opts.checkpoint, scale=opts.scale,
+    scale = known_scale if known_scale and opts.scale == "auto" else opts.scale
+    config = GeneratorConfig(method=opts.method, checkpoint=opts.checkpoint, scale=scale,
                              fast=opts.fast, fit="grow", controlled=controlled_params(rules))
     try:
         return generate_map(image, config, os.path.join(out_dir, MAP_STEM))
     except (OSError, ValueError, ImportError) as exc:
         hint = ""
-        if opts.scale == "auto":
+        if scale == "auto":
             hint = (" (--scale auto looks for the TurtleBot in the picture; give the scale another way, "
                     "e.g. --scale mpp:0.005 or --scale roi:X,Y,W,H)")
         raise DemoError(f"the map could not be made from the image: {exc}{hint}") from None
@@ -102,13 +127,18 @@ def prepare(opts: DemoOptions, step: Callable[[int, str], None]) -> Tuple[Prepar
 
     ``step(n, text)`` reports progress. Raises :class:`DemoError` naming what to change.
     """
-    step(1, "overhead image: " + (opts.image or f"generated arena scene (seed {opts.scene_seed}, hard shadow)"))
+    scene = "road" if opts.method == "unet" else "arena"
+    step(1, "overhead image: " + (opts.image or f"generated {scene} scene (seed {opts.scene_seed}"
+                                  + (", hard shadow)" if scene == "arena" else ")")))
     image, image_info = overhead_image(opts)
     write_png(os.path.join(opts.out, OVERHEAD_PNG), image)
+    known_scale = image_info.get("scale")
+    scale = known_scale if known_scale and opts.scale == "auto" else opts.scale
     rules = f" (map_rule {opts.map_rule}, sigma_rule {opts.sigma_rule})" if opts.method == "controlled" else ""
-    step(2, f"map: {opts.method} segmentation{rules}, scale {opts.scale}")
+    weights = f" ({os.path.basename(opts.checkpoint) if opts.checkpoint else 'shipped checkpoint'})"
+    step(2, f"map: {opts.method} segmentation{rules if opts.method == 'controlled' else weights}, scale {scale}")
     t0 = time.monotonic()
-    generated = make_map(image, opts, opts.out)
+    generated = make_map(image, opts, opts.out, known_scale)
     map_seconds = time.monotonic() - t0
     LOG.info("   %s", generated.summary())
     occ = generated.occupancy()

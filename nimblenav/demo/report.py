@@ -290,4 +290,14 @@ def headline(summary: Mapping[str, Any]) -> str:
     verdict = "SUCCEEDED" if summary.get("succeeded") else "FAILED"
     return (f"NimbleNav demo {verdict}: {ok}/{total} goals, {len(summary.get('robots', {}))} robots"
             + (f", {mission.get('wall_s')} s" if mission.get("wall_s") is not None else "")
-            + (f" - {summary['stack']}" if summary.get("stack") else ""))
+            + (f" - {summary['stack']}" if summary.get("stack") else "")
+            + _made_by(summary))
+
+
+def _made_by(summary: Mapping[str, Any]) -> str:
+    """`` - map by <method> (<checkpoint>)``: which segmentation made the map the robots drove on."""
+    made = (summary.get("map") or {}).get("made_by")
+    if not isinstance(made, Mapping) or not made.get("method"):
+        return ""
+    weights = f" ({made['checkpoint']})" if made.get("checkpoint") else ""
+    return f" - map by {made['method']}{weights}"

@@ -75,10 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "TurtleBot scale: segment free space, scale to metres, centre in the map canvas.")
     parser.add_argument("--image", required=True, help="overhead picture (PNG, JPEG, ...)")
     parser.add_argument("--method", choices=METHODS, default="controlled",
-                        help="segmentation: controlled (OpenCV pipeline), unet (needs --checkpoint), "
-                             "or mask (the picture is already a binary map, white = free); "
+                        help="segmentation: controlled (OpenCV pipeline), unet (shipped weights unless "
+                             "--checkpoint), or mask (the picture is already a binary map, white = free); "
                              "default %(default)s")
-    parser.add_argument("--checkpoint", help="U-Net weights file (--method unet)")
+    parser.add_argument("--checkpoint", help="U-Net weights (--method unet; default: the ones NimbleNav ships)")
     parser.add_argument("--fast", action="store_true", help="the controlled pipeline's fast path")
     parser.add_argument("--scale", default="auto", help=f"{SCALE_SYNTAX}; default %(default)s")
     parser.add_argument("--robot-size", type=float, default=TURTLEBOT3_BURGER_SIZE_M, metavar="M",

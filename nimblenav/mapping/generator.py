@@ -6,7 +6,7 @@ Pipeline (ROS-free; the CLI :mod:`nimblenav.mapping.cli` and the node
 1. **segment** the BGR image into a free-space mask (True = free for a ground robot) with
    ``method``: ``"controlled"`` (the paper's hand-crafted OpenCV pipeline,
    :func:`nimblenav.segmentation.controlled.free_space`), ``"unet"`` (the U-Net,
-   :func:`nimblenav.segmentation.unet.infer.free_space`, needs a checkpoint) or ``"mask"`` (the
+   :func:`nimblenav.segmentation.unet.infer.free_space`, the shipped checkpoint unless one is named) or ``"mask"`` (the
    picture already is the binary map: white = free, as the paper draws it). A callable can be
    injected instead (tests, other segmenters).
 2. **scale**: resolve metres per pixel (:mod:`nimblenav.mapping.scale`: the robot's ROI, found
@@ -146,7 +146,7 @@ class GeneratorConfig:
 
     Attributes:
         method: ``"controlled"``, ``"unet"`` or ``"mask"``.
-        checkpoint: U-Net weights file (``method="unet"`` only).
+        checkpoint: U-Net weights file (``method="unet"`` only; None: the one that ships with NimbleNav).
         scale: a :mod:`~nimblenav.mapping.scale` source or its string form
             (``roi:X,Y,W,H``, ``auto``, ``gsd:ALT,FPX``, ``gsd:ALT,FOCAL_MM,SENSOR_MM``, ``mpp:V``).
         robot_size_m: the robot's longest side for ROI scales (TurtleBot3 Burger: 0.178 m).
@@ -203,8 +203,10 @@ class GeneratorConfig:
                        if getattr(self.controlled, f.name) != getattr(ControlledParams(), f.name)]
             raise ValueError(f"the controlled options ({', '.join(changed)}) apply to method 'controlled' "
                              f"only, not {self.method!r}; leave them at their defaults")
-        if self.method == "unet" and not self.checkpoint:
-            raise ValueError("method 'unet' needs a checkpoint (the trained weights file)")
+        if self.method == "unet" and not self.checkpoint:  # the weights that ship with the package
+            from nimblenav.segmentation.unet import SHIPPED_CHECKPOINT
+
+            object.__setattr__(self, "checkpoint", SHIPPED_CHECKPOINT)
         if self.fit not in FIT_MODES:
             raise ValueError(f"fit must be one of {', '.join(FIT_MODES)}, got {self.fit!r}")
         if self.image_format not in ("pgm", "png"):
@@ -309,7 +311,9 @@ def make_segmenter(method: str, checkpoint: Optional[str] = None, fast: bool = F
         return lambda image: controlled.free_space(image, params, fast=fast)
     if method == "unet":
         if not checkpoint:
-            raise ValueError("method 'unet' needs a checkpoint (the trained weights file)")
+            from nimblenav.segmentation.unet import SHIPPED_CHECKPOINT
+
+            checkpoint = SHIPPED_CHECKPOINT
         if not os.path.isfile(checkpoint):
             raise FileNotFoundError(f"U-Net checkpoint '{checkpoint}' does not exist")
         from nimblenav.segmentation.unet import infer

@@ -55,9 +55,11 @@ def processes_using_master(uri: str) -> List[str]:
 
 
 def scene_options() -> List[str]:
-    """``--maze-cells N`` when the suite's ``maze_cells`` arg is set (the real-stack run sets 1)."""
+    """``--maze-cells N`` when the suite's ``maze_cells`` arg is set (the real-stack run sets 1);
+    ``--method unet`` when its ``method`` is (a generated road scene, the shipped checkpoint)."""
     cells = str(rospy.get_param("~maze_cells", "")).strip()
-    return ["--maze-cells", cells] if cells else []
+    method = str(rospy.get_param("~method", "")).strip()
+    return (["--maze-cells", cells] if cells else []) + (["--method", method] if method else [])
 
 
 class DemoEndToEnd(unittest.TestCase):
@@ -126,6 +128,13 @@ class DemoEndToEnd(unittest.TestCase):
             if robot["last_goal_outcome"] == "SUCCEEDED":
                 self.assertLess(robot["final_distance_to_last_goal_m"], 0.3, name)
         self.assertAlmostEqual(summary["map"]["resolution"], 0.05)
+        method = str(rospy.get_param("~method", "")).strip() or "controlled"
+        if not uav:  # (--uav's map is served live: its made_by is the map_generator's line)
+            self.assertEqual(summary["map"]["made_by"]["method"], method)  # which segmentation made the map
+            self.assertIn(f"map by {method}", proc.stdout)  # ... as the headline (and mission.png's title) says
+        if method == "unet":  # the shipped checkpoint's road mask against the scene's true roads
+            self.assertEqual(summary["map"]["made_by"]["checkpoint"], "roads_b8d4.pt")
+            self.assertGreater(summary["map"]["free_space_iou"], 0.8)
         if uav:
             self.check_flight(summary, out)
         else:

@@ -21,7 +21,7 @@ def test_defaults_are_the_readme_run():
     (["--timeout", "-3"], "--timeout"),
     (["--goal-timeout", "inf"], "--goal-timeout"),
     (["--sim-speed", "nan"], "--sim-speed"),
-    (["--method", "unet"], "--checkpoint"),
+    (["--checkpoint", "/nonexistent/unet.pt"], "--method unet"),
     (["--method", "unet", "--checkpoint", "/nonexistent/unet.pt"], "no such file"),
     (["--image", "/nonexistent/overhead.png"], "no such file"),
     (["--scale", "furlongs:3"], "--scale"),
@@ -49,3 +49,8 @@ def test_rules_with_the_unet_are_refused(tmp_path, capsys):
     with pytest.raises(SystemExit):
         parse_options(["--method", "unet", "--checkpoint", str(weights), "--map-rule", "paper"])
     assert "--map-rule and --sigma-rule choose the controlled pipeline's map" in capsys.readouterr().err
+
+
+def test_unet_without_checkpoint_uses_the_shipped_one():
+    opts = parse_options(["--method", "unet"])
+    assert opts.method == "unet" and opts.checkpoint is None  # the generator resolves the shipped file

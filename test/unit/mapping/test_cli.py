@@ -71,7 +71,6 @@ def test_options_yaw_canvas_origin_format(overhead, capsys) -> None:
         ["--scale", "metres:3"],
         ["--canvas", "0"],
         ["--origin", "somewhere"],
-        ["--method", "unet"],
         ["--map-rule", "otsu"],
         ["--sigma-rule", "matlab"],
         ["--relative-threshold", "2"],

@@ -111,7 +111,6 @@ def test_segmenter_output_is_checked(segmenter, exception) -> None:
     ("kwargs", "match"),
     [
         ({"method": "sam"}, "method must be"),
-        ({"method": "unet"}, "checkpoint"),
         ({"scale": "metres:2"}, "bad scale"),
         ({"fit": "squash"}, "fit must be"),
         ({"image_format": "jpg"}, "image_format"),
@@ -121,6 +120,12 @@ def test_segmenter_output_is_checked(segmenter, exception) -> None:
 def test_config_is_validated(kwargs, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         GeneratorConfig(**kwargs)
+
+
+def test_unet_without_checkpoint_uses_the_shipped_one() -> None:
+    from nimblenav.segmentation.unet import SHIPPED_CHECKPOINT
+
+    assert GeneratorConfig(method="unet").checkpoint == SHIPPED_CHECKPOINT
 
 
 def test_unet_checkpoint_must_exist(tmp_path) -> None:
