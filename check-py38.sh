@@ -46,11 +46,9 @@ else
   rm -f "$REQ.new"
 fi
 
-# On the numpy path (NIMBLENAV_NUMBA=0): the main run covers the compiled kernels, this one the
-# suite without them; the kernels' own tests still compile them here, under numba for 3.8.
-log "$("$VENV/bin/python" --version): ROS-free unit tests, numpy path (NIMBLENAV_NUMBA=0)"
+log "$("$VENV/bin/python" --version): ROS-free unit tests (numba's kernels compiled for 3.8)"
 cd "$ROOT"
-NIMBLENAV_NUMBA=0 exec "$VENV/bin/python" -m pytest test/unit -q -p no:cacheprovider \
+exec "$VENV/bin/python" -m pytest test/unit -q -p no:cacheprovider \
   --ignore=test/unit/ros --ignore=test/unit/segmentation/unet \
   --deselect test/unit/test_environment.py::test_ros_and_ml_libraries_import_together \
   --deselect test/unit/test_environment.py::test_interpreter_is_the_venv_made_from_the_system_python \

@@ -34,6 +34,10 @@ if [ "$rc" -ne 0 ]; then
   exit 1
 fi
 
+step "pytest on the numpy path (NIMBLENAV_NUMBA=0: the planner, controller and costmap without numba)"
+# (the tests that compare the two paths ran above, compiled: -k leaves them out here)
+NIMBLENAV_NUMBA=0 python -m pytest test/unit/nav -q -p no:cacheprovider -k "not compiled"
+
 step "pytest under Python 3.8 (ROS-free modules)"
 "$ROOT/check-py38.sh"
 

@@ -3,8 +3,8 @@
 Two exact searches may break ties differently, so what is compared is what is well defined: the
 cumulative cost of every cell both settle, the cost of the traced path (and against a brute-force
 Dijkstra), the path's validity, and whether there is a path at all. Each implementation is called
-directly, so the comparison holds in one process whatever ``NIMBLENAV_NUMBA`` says (turned off, the
-"compiled" cases run the same kernels as plain Python).
+directly, so the comparison holds in one process; with ``NIMBLENAV_NUMBA=0`` (or no numba) the
+"compiled" cases are skipped.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import pytest
 from nimblenav.nav.dijkstra import CompiledSearch, MCPSearch, Search, bucket_ring, shortest_path
 from nimblenav.nav.planner import COST_NEUTRAL, GoalSearch, navfn_cost_grid, path_cost
 
-from .test_planner import HAVE_NUMBA, brute_force, random_costs
+from .test_planner import KERNELS_COMPILED, brute_force, random_costs
 
 Cell = Tuple[int, int]
 
@@ -30,8 +30,8 @@ MAKERS: Dict[str, Callable[[np.ndarray], Search]] = {
 
 @pytest.fixture(params=list(MAKERS))
 def make(request: pytest.FixtureRequest) -> Callable[[np.ndarray], Search]:
-    if request.param != "numpy" and not HAVE_NUMBA:
-        pytest.skip("numba is not installed: only the numpy path applies")
+    if request.param != "numpy" and not KERNELS_COMPILED:
+        pytest.skip("kernels not compiled here (numba missing or NIMBLENAV_NUMBA=0): numpy path only")
     return MAKERS[str(request.param)]
 
 
@@ -181,8 +181,8 @@ def test_one_cell_wide_grids(shape: Tuple[int, int], make) -> None:
 @pytest.mark.parametrize("seed", range(4))
 def test_goal_search_plans_cost_the_same_on_both_paths(seed: int) -> None:
     """The planner's own use: the robot cell free, plans from many starts to one goal on mazes."""
-    if not HAVE_NUMBA:
-        pytest.skip("numba is not installed: only the numpy path applies")
+    if not KERNELS_COMPILED:
+        pytest.skip("kernels not compiled here (numba missing or NIMBLENAV_NUMBA=0): numpy path only")
     rng = np.random.default_rng(120 + seed)
     grid = maze(10, rng)
     goal, starts = endpoints(rng, grid, 6)
@@ -202,8 +202,8 @@ def test_goal_search_plans_cost_the_same_on_both_paths(seed: int) -> None:
 
 
 def test_the_bucket_queue_serves_navfn_costs_and_the_heap_the_rest() -> None:
-    if not HAVE_NUMBA:
-        pytest.skip("numba is not installed: only the numpy path applies")
+    if not KERNELS_COMPILED:
+        pytest.skip("kernels not compiled here (numba missing or NIMBLENAV_NUMBA=0): numpy path only")
     grid = navfn_cost_grid(random_costs(np.random.default_rng(3), 10, 10))
     search = CompiledSearch(grid)
     search.run((0, 0), [(9, 9)])
@@ -225,8 +225,8 @@ def test_bad_input_is_refused(make) -> None:
 
 
 def test_search_stops_once_the_ends_are_settled() -> None:
-    if not HAVE_NUMBA:
-        pytest.skip("numba is not installed: only the numpy path applies")
+    if not KERNELS_COMPILED:
+        pytest.skip("kernels not compiled here (numba missing or NIMBLENAV_NUMBA=0): numpy path only")
     grid = np.full((50, 50), 50.0)
     search = CompiledSearch(grid)
     cum, _ = search.run((0, 0), [(0, 3)])
@@ -235,8 +235,8 @@ def test_search_stops_once_the_ends_are_settled() -> None:
 
 
 def test_navfn_planner_plans_the_same_on_either_kernel() -> None:
-    if not HAVE_NUMBA:
-        pytest.skip("numba is not installed: only the numpy path applies")
+    if not KERNELS_COMPILED:
+        pytest.skip("kernels not compiled here (numba missing or NIMBLENAV_NUMBA=0): numpy path only")
     from nimblenav.nav.planner import NavfnPlanner
 
     from .test_planner import corridor_costmap

@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import heapq
-import importlib.util
 import math
 
 import numpy as np
 import pytest
 
+from nimblenav import compiled
 from nimblenav.nav import dijkstra
 from nimblenav.nav import planner as planner_mod
 from nimblenav.nav.costmap import Costmap
@@ -25,17 +25,17 @@ from nimblenav.nav.planner import (
     tolerance_candidates,
 )
 
-HAVE_NUMBA = importlib.util.find_spec("numba") is not None
+KERNELS_COMPILED = compiled.enabled()  # numba importable and not turned off by NIMBLENAV_NUMBA=0
 
 
 def use_engine(monkeypatch: pytest.MonkeyPatch, name: str) -> None:
     """Make every search the test builds the compiled kernel (``"compiled"``) or scikit-image's MCP (``"numpy"``),
     and the smoothing's ``segment_costs`` its compiled kernel or its numpy path.
 
-    With ``NIMBLENAV_NUMBA=0`` the "compiled" case runs the kernels as plain Python: slow, same results.
+    With ``NIMBLENAV_NUMBA=0`` (or no numba) the "compiled" case is skipped: the numpy path alone.
     """
-    if name == "compiled" and not HAVE_NUMBA:
-        pytest.skip("numba is not installed: only the numpy path applies")
+    if name == "compiled" and not KERNELS_COMPILED:
+        pytest.skip("kernels not compiled here (numba missing or NIMBLENAV_NUMBA=0): numpy path only")
     monkeypatch.setattr(dijkstra, "enabled", lambda: name == "compiled")
     monkeypatch.setattr(planner_mod, "enabled", lambda: name == "compiled")  # segment_costs
 
@@ -247,8 +247,8 @@ def test_segment_costs_match_a_per_line_reference() -> None:
 @pytest.mark.parametrize("whole", [True, False], ids=["navfn-costs", "float-costs"])
 def test_segment_costs_compiled_and_numpy_paths_agree(whole: bool) -> None:
     """The same samples on both paths: equal sums on whole-number costs, to rounding on others."""
-    if not HAVE_NUMBA:
-        pytest.skip("numba is not installed: only the numpy path applies")
+    if not KERNELS_COMPILED:
+        pytest.skip("kernels not compiled here (numba missing or NIMBLENAV_NUMBA=0): numpy path only")
     rng = np.random.default_rng(11 if whole else 12)
     for _ in range(60):
         h, w = (int(v) for v in rng.integers(1, 40, 2))
