@@ -20,7 +20,7 @@ Stage + fake_localization stack; every message becomes one ``map -> odom`` tf th
 listener of every robot receives). ``--idle`` sends no goals: the cost of sensing, costmaps and
 tf alone. ``--rtf 0.5`` halves the CPU each sim second needs: the same fleet with CPU to spare,
 the baseline for the mean speed: each N runs again at ``--baseline-rtf`` (0.5) and
-``speed_ratio`` is the mean speed at ``--rtf`` over the baseline's. Last line:
+``speed_ratio`` is the mean speed at ``--rtf`` over the baseline's, over the same simulated time. Last line:
 ``fleet: rtf_2=... rtf_4=... rtf_8=... rtf_16=... late_pct_16=... speed_ratio_16=... cpu_per_robot_pct=...``
 (late cycles, speed ratio and CPU per robot at the largest N); with any other ``--nav`` than the
 default ``lite`` alone, one ``fleet[nav=<stack>]: ...`` line per stack instead, in the order given
@@ -255,8 +255,12 @@ def _drive(clients: List[Any], starts: List[Tuple[float, float, float]], goals: 
 
 
 def _run_worker(n: int, args: argparse.Namespace, nav: str, rtf: float) -> Optional[Dict[str, float]]:
-    """One fleet size in a subprocess of its own (its own master); None if it failed (said why)."""
-    cmd = [sys.executable, __file__, "--worker", str(n), "--duration", str(args.duration), "--rtf",
+    """One fleet size in a subprocess of its own (its own master); None if it failed (said why).
+
+    The run lasts the same simulated time whatever ``rtf``: ``--duration`` wall seconds at ``--rtf``.
+    """
+    duration = args.duration * args.rtf / rtf
+    cmd = [sys.executable, __file__, "--worker", str(n), "--duration", str(duration), "--rtf",
            str(rtf), "--ground-truth-rate", str(args.ground_truth_rate), "--nav", nav]
     out = subprocess.run(cmd + (["--idle"] if args.idle else []), capture_output=True, text=True,
                          timeout=900, check=False)

@@ -18,8 +18,10 @@ import pytest
 from nimblenav.nav import controller, distance_field, footprint, rollout_cost
 from nimblenav.nav.controller import TrajectoryPlanner
 from nimblenav.nav.costmap import Costmap, Observation
-from nimblenav.nav.params import CostmapParams, TrajectoryPlannerParams
+from nimblenav.nav.params import CostmapParams
 from nimblenav.nav.planner import NavfnPlanner
+
+from .test_controller_corridors import burger_params
 
 BURGER = [(-0.105, -0.105), (-0.105, 0.105), (0.041, 0.105), (0.041, -0.105)]
 RES = 0.05
@@ -57,13 +59,6 @@ def maze(corridor: float) -> np.ndarray:
     return occ
 
 
-def burger_params() -> TrajectoryPlannerParams:
-    return TrajectoryPlannerParams(max_vel_x=0.22, min_vel_x=0.05, max_vel_theta=2.75, min_vel_theta=-2.75,
-                                   min_in_place_vel_theta=0.6, escape_vel=-0.1, acc_lim_x=2.5, acc_lim_theta=3.2,
-                                   holonomic_robot=False, xy_goal_tolerance=0.10, yaw_goal_tolerance=0.17,
-                                   sim_time=1.5, vx_samples=6, vtheta_samples=20, sim_period=0.1,
-                                   path_distance_bias=0.6, goal_distance_bias=0.8, occdist_scale=0.01,
-                                   heading_lookahead=0.325)
 
 
 def drive(cycles: int, corridor: float = 0.8) -> List[Tuple[Any, ...]]:
