@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from typing import Dict, List, Optional, Sequence
 
+from nimblenav.machine import cpu_model_and_flags
 from nimblenav.net import free_port
 
 HZ = os.sysconf("SC_CLK_TCK")
@@ -58,17 +59,7 @@ def cpu_seconds(pids: Sequence[int], needle: str) -> float:
 
 def cpu_description() -> str:
     """One line: the CPU model, core count and which SIMD / matrix extensions it has (from /proc/cpuinfo)."""
-    model, flags = "", set()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                key, _, value = line.partition(":")
-                if key.strip() == "model name" and not model:
-                    model = value.strip()
-                elif key.strip() == "flags" and not flags:
-                    flags = set(value.split())
-    except OSError:
-        pass
+    model, flags = cpu_model_and_flags()
     wanted = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512bw", "avx512_vnni", "avx512_bf16", "amx_tile",
               "amx_bf16", "amx_int8")
     have = [w for w in wanted if w in flags]

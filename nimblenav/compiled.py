@@ -22,6 +22,8 @@ import threading
 import time
 from typing import Any, Callable, List, Optional, Sequence, Tuple, TypeVar
 
+from nimblenav.machine import ros_home
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 _log = logging.getLogger(__name__)
@@ -39,8 +41,7 @@ def cache_dir() -> str:
     explicit = os.environ.get("NUMBA_CACHE_DIR")
     if explicit:
         return explicit
-    ros_home = os.environ.get("ROS_HOME") or os.path.join(os.path.expanduser("~"), ".ros")
-    return os.path.join(ros_home, "numba_cache")
+    return os.path.join(ros_home(), "numba_cache")
 
 
 def _decide() -> Tuple[bool, str]:

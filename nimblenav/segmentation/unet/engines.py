@@ -22,7 +22,6 @@ import io
 import json
 import logging
 import os
-import platform
 import statistics
 import time
 import warnings
@@ -33,6 +32,7 @@ import numpy as np
 import torch
 
 from nimblenav.io_utils import atomic_write_bytes, atomic_write_text
+from nimblenav.machine import cpu_model_and_flags, ros_home
 from nimblenav.segmentation.unet.fast import FastUNet, bf16_supported, fold_batchnorm
 from nimblenav.segmentation.unet.model import UNet
 
@@ -57,24 +57,13 @@ def cache_path() -> str:
     explicit = os.environ.get("NIMBLENAV_UNET_ENGINE_CACHE")
     if explicit:
         return explicit
-    ros_home = os.environ.get("ROS_HOME") or os.path.join(os.path.expanduser("~"), ".ros")
-    return os.path.join(ros_home, "nimblenav", "unet_engines.json")
+    return os.path.join(ros_home(), "nimblenav", "unet_engines.json")
 
 
 def machine_key() -> str:
     """This machine as far as engine speed goes: CPU model and flags, library versions, torch threads."""
-    model, flags = platform.processor(), ""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                key, _, value = line.partition(":")
-                if key.strip() == "model name" and not model:
-                    model = value.strip()
-                elif key.strip() == "flags":
-                    flags = value.strip()
-                    break
-    except OSError:
-        pass
+    model, flag_set = cpu_model_and_flags()
+    flags = " ".join(sorted(flag_set))
     versions = [f"torch {torch.__version__}"]
     try:
         import onnxruntime  # type: ignore[import-untyped]
