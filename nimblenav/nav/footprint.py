@@ -25,6 +25,12 @@ Compiled (issue 18, :mod:`nimblenav.compiled`): a polygon's ``footprint_cost`` r
 and sines (identical costs, tested), stopping at a pose's first lethal or unknown cell. Speed
 (bench/controller.py, 20 000 poses, padded Burger; medians on a shared 2-core AMD EPYC, AVX2):
 about 6.6 ms compiled against 19 ms for the numpy path; the circle stays numpy.
+``footprint_cells`` (the obstacle layer's clearing, every costmap update) runs
+``_footprint_cells_kernel``: the same cells in the same order, duplicates included (tested), for a
+polygon or a circle's 16-gon. Padded Burger at 0.05 m, medians on the same machine: about 15 us a
+call against 340 us for the numpy path (almost all numpy call overhead on a few dozen cells); a
+3 x 3 m rolling local costmap update with a 360-beam scan (its other kernels compiled) about
+0.6 ms against 0.9 ms with this one on the numpy path.
 
 Why the outline is exact: it is walked in points at most ``OUTLINE_SPACING`` (< 1) cells apart,
 so two consecutive points lie in the same or in neighbouring cells in x and in y; the segment
@@ -206,9 +212,18 @@ def footprint_cells(footprint: np.ndarray, pose: Sequence[float], origin: Sequen
 
     What the obstacle layer clears under the robot: the outline part is ``outline_cells``, so the
     robot's own pose reads cleared cells in ``footprint_cost``. Returns ``(mx, my)`` (duplicates possible).
+    Compiled: ``_footprint_cells_kernel``, the same arrays (order and duplicates included).
     """
     fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
     c, s = math.cos(pose[2]), math.sin(pose[2])
+    if enabled():
+        # the outline's cosine and sine are numpy's, of the same (1,) array outline_cells reads
+        # (SIMD builds may differ from libm's in the last bit); the vertices' are math's, as below
+        yaw = np.asarray(pose, dtype=float)[None, :3][:, 2]
+        return _footprint_cells_kernel(np.ascontiguousarray(fp), float(pose[0]), float(pose[1]), c, s,
+                                       outline_points(fp, OUTLINE_SPACING * resolution),
+                                       float(np.cos(yaw)[0]), float(np.sin(yaw)[0]), float(origin[0]),
+                                       float(origin[1]), float(resolution), int(shape[0]), int(shape[1]))
     verts = np.column_stack(((pose[0] + c * fp[:, 0] - s * fp[:, 1] - origin[0]) / resolution,
                              (pose[1] + s * fp[:, 0] + c * fp[:, 1] - origin[1]) / resolution))
     imx, imy = inside_cells(verts, shape)
@@ -216,6 +231,92 @@ def footprint_cells(footprint: np.ndarray, pose: Sequence[float], origin: Sequen
     omx, omy = omx.ravel(), omy.ravel()
     on = (omx >= 0) & (omx < shape[1]) & (omy >= 0) & (omy < shape[0])
     return np.concatenate((imx, omx[on])), np.concatenate((imy, omy[on]))
+
+
+@jit
+def _inside_cells_into(vx: np.ndarray, vy: np.ndarray, x0: int, x1: int, y0: int, y1: int, out_x: np.ndarray,
+                       out_y: np.ndarray, n: int) -> int:  # pragma: no cover - compiled (its twin is tested)
+    """``inside_cells`` of the polygon ``vx``, ``vy`` (cell units) in the box, written from ``out[n]``; the new n."""
+    k = vx.shape[0]
+    for my in range(y0, y1):  # np.mgrid's order: rows, then columns
+        py = my + 0.5
+        for mx in range(x0, x1):
+            px = mx + 0.5
+            crossings = 0
+            for i in range(k):
+                j = i + 1 if i + 1 < k else 0
+                # the edge spans the centre's row (so its divisor is not 0) and crosses it right of the centre
+                if ((vy[i] > py) != (vy[j] > py)
+                        and px < vx[i] + (py - vy[i]) * (vx[j] - vx[i]) / (vy[j] - vy[i])):
+                    crossings += 1
+            if crossings % 2 == 1:
+                out_x[n], out_y[n] = mx, my
+                n += 1
+    return n
+
+
+@jit
+def _outline_cells_into(outline: np.ndarray, oc: float, sn: float, bx: float, by: float, inv: float, h: int,
+                        w: int, out_x: np.ndarray, out_y: np.ndarray,
+                        n: int) -> int:  # pragma: no cover - compiled (its twin is tested)
+    """``outline_cells`` at one pose (``_cell_coords`` shifted by +1, ``_corner_beside``), the on-grid ones
+    written from ``out[n]``: the M + 1 points' cells, then the M corner cells; the new n."""
+    rows = outline.shape[0]
+    fx, fy = np.empty(rows), np.empty(rows)
+    ixf, iyf = np.empty(rows), np.empty(rows)
+    for i in range(rows):
+        ux, uy = outline[i, 0] * inv, outline[i, 1] * inv
+        fx[i] = oc * ux - sn * uy + bx
+        fy[i] = sn * ux + oc * uy + by
+        ixf[i], iyf[i] = np.floor(fx[i]), np.floor(fy[i])
+        cx, cy = ixf[i] - 1.0, iyf[i] - 1.0
+        if cx >= 0.0 and cx < w and cy >= 0.0 and cy < h:  # (floats: the same test on whole numbers)
+            out_x[n], out_y[n] = int(cx), int(cy)
+            n += 1
+    for i in range(rows - 1):
+        dx = fx[i + 1] - fx[i]
+        beside = False  # a vertical step (0/0 or x/0: NaN or inf in numpy) never picks the cell beside
+        if dx != 0.0:
+            t = (max(ixf[i], ixf[i + 1]) - fx[i]) / dx
+            beside = np.floor((fy[i + 1] - fy[i]) * t + fy[i]) == iyf[i]
+        if beside:
+            cx, cy = ixf[i + 1] - 1.0, iyf[i] - 1.0
+        else:
+            cx, cy = ixf[i] - 1.0, iyf[i + 1] - 1.0
+        if cx >= 0.0 and cx < w and cy >= 0.0 and cy < h:
+            out_x[n], out_y[n] = int(cx), int(cy)
+            n += 1
+    return n
+
+
+@jit
+def _footprint_cells_kernel(fp: np.ndarray, x: float, y: float, c: float, s: float, outline: np.ndarray,
+                            oc: float, sn: float, ox: float, oy: float, res: float, h: int,
+                            w: int) -> Tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled (twin tested)
+    """The compiled ``footprint_cells``: ``inside_cells`` of the polygon, then ``outline_cells`` on the grid.
+
+    The same cells in the same order, duplicates included, as the numpy path: each float
+    operation in its order (``c``, ``s``: math's cosine and sine of the yaw, for the vertices;
+    ``oc``, ``sn``: numpy's, for the outline), comparisons on the same values. ``fp`` (K, 2) in
+    metres; ``outline``: ``outline_points`` (M + 1, 2); ``h``, ``w``: the grid's shape.
+    """
+    k = fp.shape[0]
+    vx, vy = np.empty(k), np.empty(k)
+    for i in range(k):  # the vertices in cell units
+        vx[i] = (x + c * fp[i, 0] - s * fp[i, 1] - ox) / res
+        vy[i] = (y + s * fp[i, 0] + c * fp[i, 1] - oy) / res
+    # inside_cells' box, clamped to [0, w] in floats first (the same box; no int overflow far off)
+    x0 = int(min(max(np.floor(vx.min() - 0.5), 0.0), float(w)))
+    y0 = int(min(max(np.floor(vy.min() - 0.5), 0.0), float(h)))
+    x1 = int(max(min(np.ceil(vx.max()), float(w)), 0.0))
+    y1 = int(max(min(np.ceil(vy.max()), float(h)), 0.0))
+    nbox = (x1 - x0) * (y1 - y0) if x1 > x0 and y1 > y0 else 0
+    size = nbox + 2 * outline.shape[0] - 1
+    out_x, out_y = np.empty(size, np.int64), np.empty(size, np.int64)
+    n = _inside_cells_into(vx, vy, x0, x1, y0, y1, out_x, out_y, 0) if nbox > 0 else 0
+    inv = 1.0 / res
+    n = _outline_cells_into(outline, oc, sn, (x - ox) * inv + 1.0, (y - oy) * inv + 1.0, inv, h, w, out_x, out_y, n)
+    return out_x[:n], out_y[:n]
 
 
 # ---------------------------------------------------------------------- cost
@@ -373,3 +474,12 @@ def _warm_up() -> None:
 
 
 register_warm_up("footprint.outline_cost", _warm_up)
+
+
+def _warm_up_cells() -> None:
+    """Compile (or load) ``footprint_cells``' kernel on the argument types the costmap passes."""
+    footprint_cells(np.array([[-0.02, -0.02], [-0.02, 0.02], [0.02, 0.02], [0.02, -0.02]]), (0.1, 0.1, 0.0),
+                    (0.0, 0.0), 0.05, (4, 4))
+
+
+register_warm_up("footprint.cells", _warm_up_cells)

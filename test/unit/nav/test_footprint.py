@@ -233,11 +233,12 @@ def test_the_controller_and_the_costmap_use_the_kernel() -> None:
 
 # ---------------------------------------------------------------------- compiled kernel (issue 18)
 def use_numpy_path(monkeypatch: pytest.MonkeyPatch, numpy_path: bool) -> None:
-    """``footprint_cost`` through its numpy path, or through the compiled kernel (compiled here
-    with numba if ``NIMBLENAV_NUMBA=0`` turned it off; skipped without numba)."""
+    """``footprint_cost`` and ``footprint_cells`` through their numpy paths, or through the compiled
+    kernels (compiled here with numba if ``NIMBLENAV_NUMBA=0`` turned them off; skipped without numba)."""
     if not numpy_path and not hasattr(fpk._outline_cost_kernel, "py_func"):  # not compiled
         numba = pytest.importorskip("numba")
-        for name in ("pose_outline_cost", "_outline_cost_kernel"):  # the callee first
+        for name in ("pose_outline_cost", "_outline_cost_kernel",  # the callees first
+                     "_inside_cells_into", "_outline_cells_into", "_footprint_cells_kernel"):
             monkeypatch.setattr(fpk, name, numba.njit(getattr(fpk, name)))
     monkeypatch.setattr(fpk, "enabled", lambda: not numpy_path)
 
@@ -256,3 +257,75 @@ def test_compiled_footprint_cost_equals_the_numpy_path(seed: int, monkeypatch: p
         got = fpk.footprint_cost(grid, ORIGIN, RES, poses, fp)
         assert got.dtype == np.int32 and np.array_equal(got, want)
         assert (want == -1).any() and (want >= 0).any()
+
+
+def cells_footprints(rng: np.random.Generator) -> Tuple[np.ndarray, ...]:
+    """The padded Burger, a 16-gon circle, a concave L, a long thin bar, and a random polygon."""
+    concave = np.array([(-0.2, -0.2), (0.25, -0.2), (0.25, -0.05), (-0.05, -0.05), (-0.05, 0.3), (-0.2, 0.3)])
+    bar = np.array([(-0.9, -0.04), (0.9, -0.04), (0.9, 0.04), (-0.9, 0.04)])
+    return fpk.pad(BURGER, 0.01), fpk.circle(0.17), concave, bar, random_polygon(rng)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_footprint_cells_equal_the_numpy_path(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same (mx, my) arrays, order and duplicates included: random and grid-aligned poses,
+    several resolutions, the polygon partly or wholly off a small grid."""
+    rng = np.random.default_rng(60 + seed)
+    shape = (int(rng.integers(6, 30)), int(rng.integers(6, 30)))
+    fps = cells_footprints(rng)
+    checked = 0
+    for res in (0.02, 0.05, 0.1):
+        origin = (float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.5, 0.5)))
+        w, h = shape[1] * res, shape[0] * res
+        for fp in fps:
+            for i in range(150):
+                if i % 3 == 0:  # grid-aligned: vertices and outline points on cell boundaries, right angles
+                    pose = (origin[0] + res * int(rng.integers(-3, shape[1] + 3)),
+                            origin[1] + res * int(rng.integers(-3, shape[0] + 3)),
+                            float(rng.choice([0.0, math.pi / 2, math.pi, -math.pi / 2, math.pi / 4])))
+                else:  # anywhere from beyond the grid's left/bottom edge to beyond its right/top
+                    pose = (origin[0] + float(rng.uniform(-0.4, w + 0.4)),
+                            origin[1] + float(rng.uniform(-0.4, h + 0.4)), float(rng.uniform(-4, 4)))
+                use_numpy_path(monkeypatch, True)
+                want = fpk.footprint_cells(fp, pose, origin, res, shape)
+                use_numpy_path(monkeypatch, False)
+                got = fpk.footprint_cells(fp, pose, origin, res, shape)
+                for g, e in zip(got, want):
+                    assert g.dtype == np.int64 and np.array_equal(g, e), (res, pose, fp.tolist())
+                checked += len(want[0]) > 0
+    assert checked > 100  # most poses cover some cells (others lie off the grid)
+
+
+@pytest.mark.parametrize("footprint", [BURGER, []])
+def test_costmap_update_is_the_same_on_both_paths(footprint, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A rolling local costmap after updates along a path (with a scan, and with every cell
+    marked lethal before): the same obstacle and cost grids through both footprint_cells paths."""
+    from nimblenav.nav.cost_values import LETHAL_OBSTACLE
+    from nimblenav.nav.costmap import Observation
+
+    p = CostmapParams(name="local_costmap", rolling_window=True, width=3.0, height=3.0, resolution=0.05,
+                      inflation_radius=0.2, cost_scaling_factor=10.0, footprint=footprint, robot_radius=0.11)
+    rng = np.random.default_rng(7)
+    maps = {True: Costmap(p), False: Costmap(p)}
+    ang = np.linspace(-math.pi, math.pi, 180, endpoint=False)
+    for step in range(60):
+        pose = (0.02 * step + float(rng.uniform(-0.01, 0.01)), 0.01 * step, float(rng.uniform(-4, 4)))
+        pts = np.column_stack((pose[0] + 0.9 * np.cos(ang), pose[1] + 0.6 * np.sin(ang)))
+        obs = Observation((pose[0], pose[1]), pts, 0.0, obstacle_range=2.5, raytrace_range=3.0)
+        for numpy_path, cm in maps.items():
+            use_numpy_path(monkeypatch, numpy_path)
+            cm.observations = [obs]
+            if step % 5 == 4:
+                cm.obstacles[:] = LETHAL_OBSTACLE
+            cm.update(pose)
+        assert np.array_equal(maps[True].obstacles, maps[False].obstacles), step
+        assert np.array_equal(maps[True].costs, maps[False].costs), step
+        assert (maps[True].obstacles == 0).any()
+
+
+def test_the_cells_kernel_registers_its_warm_up() -> None:
+    from nimblenav import compiled
+
+    assert "nimblenav.nav.footprint" in compiled.KERNEL_MODULES
+    assert any(name == "footprint.cells" for name, _ in compiled._warmers)
+    fpk._warm_up_cells()  # compiles, loads from the cache, or (numba off) runs the numpy path
