@@ -6,14 +6,17 @@ Engines (each a callable: float32 N x 3 x H x W batch -> float32 N x 1 x H x W l
 - ``torch-bf16``: the same with bf16 autocast, only where oneDNN has native bf16 kernels;
 - ``onnxruntime-fp32``: the folded network exported to ONNX and run by ONNX Runtime's CPU provider;
 - ``onnxruntime-int8``: the same, statically quantised (QDQ, per-channel int8 weights, uint8
-  activations) after calibration on generated road scenes.
+  activations) after calibration on generated road scenes;
+- ``openvino-fp32``: the same fp32 ONNX export compiled by OpenVINO's CPU plugin (latency hint);
+- ``openvino-int8``: OpenVINO on the int8 QDQ file of ``onnxruntime-int8`` (quantised by
+  onnxruntime's quantiser, so it needs onnxruntime too), which it runs with u8 convolutions.
 
 :func:`choose_engine` with ``"auto"`` measures every engine that loads on a generated road scene
 once per machine, model and thread count, keeps those whose masks stay within
 :data:`MIN_MASK_IOU` of fp32 torch eager, picks the fastest and caches the choice in
 ``$ROS_HOME/nimblenav/unet_engines.json`` (``NIMBLENAV_UNET_ENGINE_CACHE`` overrides the path).
-An engine that fails to load (no onnxruntime or onnx, an export or session error) is logged on
-one line and torch is used instead.
+An engine that fails to load (no onnxruntime, openvino or onnx, an export, session or compile
+error) is logged on one line and torch is used instead.
 """
 from __future__ import annotations
 
@@ -38,7 +41,7 @@ from nimblenav.segmentation.unet.model import UNet
 
 LOG = logging.getLogger("nimblenav.unet")
 
-ENGINES = ("torch-fp32", "torch-bf16", "onnxruntime-fp32", "onnxruntime-int8")
+ENGINES = ("torch-fp32", "torch-bf16", "onnxruntime-fp32", "onnxruntime-int8", "openvino-fp32", "openvino-int8")
 #: the issue's bound: an engine is usable only if its road mask keeps this IoU against fp32 torch
 MIN_MASK_IOU = 0.99
 #: side of the generated road scene the choice is measured on (px)
@@ -71,6 +74,12 @@ def machine_key() -> str:
         versions.append(f"onnxruntime {onnxruntime.__version__}")
     except ImportError:
         versions.append("no onnxruntime")
+    try:
+        import openvino  # type: ignore[import-untyped]
+
+        versions.append(f"openvino {openvino.__version__.split('-')[0]}")
+    except ImportError:
+        versions.append("no openvino")
     digest = hashlib.sha1(flags.encode()).hexdigest()[:12]
     return f"{model or 'unknown cpu'} flags:{digest} {', '.join(versions)} threads:{torch.get_num_threads()}"
 
@@ -188,6 +197,34 @@ class OrtEngine:
         return self.name
 
 
+class OpenVinoEngine:
+    """The U-Net through OpenVINO's CPU plugin (read from the ONNX export), with torch's thread count."""
+
+    def __init__(self, model: UNet, int8: bool = False, threads: Optional[int] = None) -> None:
+        try:
+            import openvino as ov
+        except ImportError as exc:
+            raise EngineError(f"openvino is not installed ({exc})") from exc
+        try:
+            data = _onnx_file(model, int8)
+            core = ov.Core()
+            config = {"INFERENCE_NUM_THREADS": int(threads or torch.get_num_threads()),
+                      "PERFORMANCE_HINT": "LATENCY"}
+            self.compiled = core.compile_model(core.read_model(data), "CPU", config)
+            self.request = self.compiled.create_infer_request()  # one request: calls are sequential
+        except Exception as exc:  # ImportError (onnx), export, quantisation, read and compile errors alike
+            raise EngineError(f"{type(exc).__name__}: {exc}") from exc
+        self.name = "openvino-int8" if int8 else "openvino-fp32"
+        self.multiple = model.multiple
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        out = self.request.infer([np.ascontiguousarray(x.detach().cpu().numpy(), np.float32)])
+        return torch.from_numpy(np.array(out[self.compiled.output(0)], np.float32))  # a copy we own
+
+    def describe(self) -> str:
+        return self.name
+
+
 class TorchEngine:
     """:class:`FastUNet` under an engine name (``torch-fp32`` / ``torch-bf16``)."""
 
@@ -215,6 +252,8 @@ def make_engine(name: str, model: UNet) -> Any:
         return TorchEngine(model, "bf16")
     if name in ("onnxruntime-fp32", "onnxruntime-int8"):
         return OrtEngine(model, int8=name.endswith("int8"))
+    if name in ("openvino-fp32", "openvino-int8"):
+        return OpenVinoEngine(model, int8=name.endswith("int8"))
     raise ValueError(f"engine must be 'auto' or one of {', '.join(ENGINES)}, got {name!r}")
 
 
