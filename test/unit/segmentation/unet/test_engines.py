@@ -48,6 +48,60 @@ def test_fp32_engines_agree_with_torch_eager():
         assert _iou(out > 0, ref > 0) >= MIN_MASK_IOU, name
 
 
+def test_openvino_engines_agree_with_torch_eager():
+    pytest.importorskip("openvino")
+    pytest.importorskip("onnx")
+    model = _model()
+    x = image_to_tensor(make_road_scene(96, 80, seed=3).image)[None]
+    with torch.inference_mode():
+        ref = model(x).numpy()
+    engine = make_engine("openvino-fp32", model)
+    assert engine.name == "openvino-fp32"
+    out = engine(x).numpy()
+    assert out.shape == ref.shape and out.dtype == np.float32
+    assert np.abs(out - ref).max() < 1e-3
+    assert _iou(out > 0, ref > 0) >= MIN_MASK_IOU
+    # another shape through the same compiled model; the first call's output is not overwritten
+    kept = out.copy()
+    assert tuple(engine(torch.rand(2, 3, 32, 48)).shape) == (2, 1, 32, 48)
+    assert np.array_equal(out, kept)
+    pytest.importorskip("onnxruntime")  # the int8 file comes from onnxruntime's quantiser
+    measured = engines.measure_engines(model, ("torch-fp32", "openvino-int8"), size=64, repeats=1)
+    int8 = measured[1]
+    assert int8.error is None and int8.ms is not None and 0.0 <= (int8.mask_iou or 0.0) <= 1.0
+
+
+def test_openvino_that_fails_to_load_falls_back_to_torch(monkeypatch, caplog):
+    model = _model()
+    x = torch.rand(1, 3, 32, 32)
+    with torch.inference_mode():
+        ref = model(x).numpy() > 0
+    monkeypatch.setitem(sys.modules, "openvino", None)  # import openvino now raises ImportError
+    with pytest.raises(EngineError, match="openvino is not installed"):
+        make_engine("openvino-fp32", model)
+    with caplog.at_level(logging.WARNING, logger="nimblenav.unet"):
+        engine = choose_engine(model, "openvino-fp32")
+    assert engine.name.startswith("torch-")
+    assert "openvino-fp32 failed to load" in caplog.text and "using torch instead" in caplog.text
+    with torch.inference_mode():
+        assert _iou(engine(x).numpy() > 0, ref) >= MIN_MASK_IOU
+
+
+def test_openvino_that_cannot_read_its_model_falls_back_to_torch(monkeypatch, caplog):
+    pytest.importorskip("openvino")
+    model = _model()
+    monkeypatch.setattr(engines, "_onnx_file", lambda m, int8: b"not an onnx model")
+    with pytest.raises(EngineError, match="RuntimeError"):
+        make_engine("openvino-fp32", model)
+    with caplog.at_level(logging.WARNING, logger="nimblenav.unet"):
+        engine = choose_engine(model, "openvino-int8")
+    assert engine.name.startswith("torch-")
+    assert "openvino-int8 failed to load" in caplog.text and "using torch instead" in caplog.text
+    measured = engines.measure_engines(model, ("torch-fp32", "openvino-fp32"), size=64, repeats=1)
+    assert measured[1].error is not None and not measured[1].usable
+    assert best_engine(measured) == "torch-fp32"
+
+
 def test_int8_engine_runs_and_is_judged_by_its_masks():
     pytest.importorskip("onnxruntime")
     pytest.importorskip("onnx")
@@ -114,12 +168,19 @@ def test_every_engine_keeps_the_shipped_models_masks():
     pytest.importorskip("onnx")
     measured = engines.measure_engines(load_model(SHIPPED_CHECKPOINT), size=128, repeats=1)
     loaded = [m for m in measured if m.error is None]
-    assert {m.engine for m in loaded} >= {"torch-fp32", "onnxruntime-fp32", "onnxruntime-int8"}
+    expected = {"torch-fp32", "onnxruntime-fp32", "onnxruntime-int8"}
+    try:
+        import openvino  # noqa: F401
+    except ImportError:
+        pass
+    else:
+        expected |= {"openvino-fp32", "openvino-int8"}
+    assert {m.engine for m in loaded} >= expected
     for m in loaded:  # road IoU against fp32 torch eager on a generated road scene
         assert m.mask_iou is not None
         if not m.engine.endswith("int8"):
             assert m.mask_iou >= MIN_MASK_IOU, m
     # int8 may fall below the bound (0.97 on this 128 px scene, 0.996 at 256 px): then it is never picked
-    int8 = next(m for m in loaded if m.engine == "onnxruntime-int8")
-    if not int8.usable:
-        assert engines.best_engine(measured) != "onnxruntime-int8"
+    for int8 in (m for m in loaded if m.engine.endswith("int8")):
+        if not int8.usable:
+            assert engines.best_engine(measured) != int8.engine
