@@ -2,11 +2,12 @@
 
 Naive fp32 eager (eval mode, ``torch.no_grad``, NCHW) against every inference engine
 (``nimblenav.segmentation.unet.engines``: torch fp32 / bf16 fast path, ONNX Runtime fp32 and
-int8 after calibration on generated road scenes) and the engine the fast path picks on this
-machine (``engines.best_engine`` over the same measurements, as ``engine="auto"`` does), side by
-side in one run. Runs are interleaved (naive, engine, naive, ...) so that load from other
-processes hits all alike; medians are reported. Intermediate torch variants are timed too, to
-show where the time goes. An engine that cannot load here is listed with the reason.
+int8 after calibration on generated road scenes, OpenVINO fp32 and int8 on the same ONNX files)
+and the engine the fast path picks on this machine (``engines.best_engine`` over the same
+measurements, as ``engine="auto"`` does), side by side in one run. Runs are interleaved (naive,
+engine, naive, ...) so that load from other processes hits all alike; medians are reported.
+Intermediate torch variants are timed too, to show where the time goes. An engine that cannot
+load here is listed with the reason.
 
 The weights are random (He init) unless ``--checkpoint`` (or ``--shipped``) is given: speed does
 not depend on them, and the mask IoU (engine vs fp32 masks, road class) is computed on a
@@ -14,7 +15,8 @@ generated road scene. With random weights many logits sit near 0, so int8's IoU 
 
 Both wall time and process CPU time are recorded; the summary line uses ``--clock`` (wall by
 default). On a machine shared with other jobs, wall time is meaningless and CPU time with
-``--threads 1`` is the steadier comparison. ONNX Runtime runs with torch's thread count.
+``--threads 1`` is the steadier comparison. ONNX Runtime and OpenVINO run with torch's thread
+count (process CPU time counts their worker threads too).
 
 Before the timings it prints the CPU's features and measures this CPU's ceiling: the network's
 multiply-accumulates (forward hooks on every conv) and the best dense matmul throughput torch
