@@ -7,9 +7,9 @@ Engines (each a callable: float32 N x 3 x H x W batch -> float32 N x 1 x H x W l
 - ``onnxruntime-fp32``: the folded network exported to ONNX and run by ONNX Runtime's CPU provider;
 - ``onnxruntime-int8``: the same, statically quantised (QDQ, per-channel int8 weights, uint8
   activations) after calibration on generated road scenes;
-- ``openvino-fp32``: the same fp32 ONNX export compiled by OpenVINO's CPU plugin (latency hint);
-- ``openvino-int8``: OpenVINO on the int8 QDQ file of ``onnxruntime-int8`` (quantised by
-  onnxruntime's quantiser, so it needs onnxruntime too), which it runs with u8 convolutions.
+- ``openvino-fp32``: the same fp32 ONNX export compiled by OpenVINO's CPU plugin (latency hint).
+  OpenVINO on the int8 QDQ file is not offered: on an AVX2 CPU it was within 5 % of OpenVINO
+  fp32, with the int8 file's masks (below the bound at 512 px; docs/unet.md).
 
 :func:`choose_engine` with ``"auto"`` measures every engine that loads on a generated road scene
 once per machine, model and thread count, keeps those whose masks stay within
@@ -26,6 +26,7 @@ import json
 import logging
 import os
 import statistics
+import threading
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -41,7 +42,7 @@ from nimblenav.segmentation.unet.model import UNet
 
 LOG = logging.getLogger("nimblenav.unet")
 
-ENGINES = ("torch-fp32", "torch-bf16", "onnxruntime-fp32", "onnxruntime-int8", "openvino-fp32", "openvino-int8")
+ENGINES = ("torch-fp32", "torch-bf16", "onnxruntime-fp32", "onnxruntime-int8", "openvino-fp32")
 #: the issue's bound: an engine is usable only if its road mask keeps this IoU against fp32 torch
 MIN_MASK_IOU = 0.99
 #: side of the generated road scene the choice is measured on (px)
@@ -200,26 +201,29 @@ class OrtEngine:
 class OpenVinoEngine:
     """The U-Net through OpenVINO's CPU plugin (read from the ONNX export), with torch's thread count."""
 
-    def __init__(self, model: UNet, int8: bool = False, threads: Optional[int] = None) -> None:
+    def __init__(self, model: UNet, threads: Optional[int] = None) -> None:
         try:
             import openvino as ov
         except ImportError as exc:
             raise EngineError(f"openvino is not installed ({exc})") from exc
         try:
-            data = _onnx_file(model, int8)
+            data = _onnx_file(model, int8=False)
             core = ov.Core()
             config = {"INFERENCE_NUM_THREADS": int(threads or torch.get_num_threads()),
                       "PERFORMANCE_HINT": "LATENCY"}
             self.compiled = core.compile_model(core.read_model(data), "CPU", config)
-            self.request = self.compiled.create_infer_request()  # one request: calls are sequential
-        except Exception as exc:  # ImportError (onnx), export, quantisation, read and compile errors alike
+            self.request = self.compiled.create_infer_request()
+        except Exception as exc:  # ImportError (onnx), export, read and compile errors alike
             raise EngineError(f"{type(exc).__name__}: {exc}") from exc
-        self.name = "openvino-int8" if int8 else "openvino-fp32"
+        self.name = "openvino-fp32"
         self.multiple = model.multiple
+        self._lock = threading.Lock()  # one infer request, and a shared Segmenter may be called from threads
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        out = self.request.infer([np.ascontiguousarray(x.detach().cpu().numpy(), np.float32)])
-        return torch.from_numpy(np.array(out[self.compiled.output(0)], np.float32))  # a copy we own
+        batch = np.ascontiguousarray(x.detach().cpu().numpy(), np.float32)
+        with self._lock:
+            out = self.request.infer([batch])
+            return torch.from_numpy(np.array(out[self.compiled.output(0)], np.float32))  # a copy we own
 
     def describe(self) -> str:
         return self.name
@@ -252,8 +256,8 @@ def make_engine(name: str, model: UNet) -> Any:
         return TorchEngine(model, "bf16")
     if name in ("onnxruntime-fp32", "onnxruntime-int8"):
         return OrtEngine(model, int8=name.endswith("int8"))
-    if name in ("openvino-fp32", "openvino-int8"):
-        return OpenVinoEngine(model, int8=name.endswith("int8"))
+    if name == "openvino-fp32":
+        return OpenVinoEngine(model)
     raise ValueError(f"engine must be 'auto' or one of {', '.join(ENGINES)}, got {name!r}")
 
 

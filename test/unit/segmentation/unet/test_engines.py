@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import logging
 import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -48,7 +49,7 @@ def test_fp32_engines_agree_with_torch_eager():
         assert _iou(out > 0, ref > 0) >= MIN_MASK_IOU, name
 
 
-def test_openvino_engines_agree_with_torch_eager():
+def test_openvino_engine_agrees_with_torch_eager():
     pytest.importorskip("openvino")
     pytest.importorskip("onnx")
     model = _model()
@@ -65,10 +66,13 @@ def test_openvino_engines_agree_with_torch_eager():
     kept = out.copy()
     assert tuple(engine(torch.rand(2, 3, 32, 48)).shape) == (2, 1, 32, 48)
     assert np.array_equal(out, kept)
-    pytest.importorskip("onnxruntime")  # the int8 file comes from onnxruntime's quantiser
-    measured = engines.measure_engines(model, ("torch-fp32", "openvino-int8"), size=64, repeats=1)
-    int8 = measured[1]
-    assert int8.error is None and int8.ms is not None and 0.0 <= (int8.mask_iou or 0.0) <= 1.0
+    # one infer request behind a lock: threads sharing the engine each get their own batch's output
+    batches = [torch.rand(1, 3, 32 + 16 * i, 32) for i in range(4)]
+    with ThreadPoolExecutor(4) as pool:
+        outs = list(pool.map(engine, batches * 2))
+    for b, o in zip(batches * 2, outs):
+        with torch.inference_mode():
+            assert np.abs(o.numpy() - model(b).numpy()).max() < 1e-3
 
 
 def test_openvino_that_fails_to_load_falls_back_to_torch(monkeypatch, caplog):
@@ -94,9 +98,9 @@ def test_openvino_that_cannot_read_its_model_falls_back_to_torch(monkeypatch, ca
     with pytest.raises(EngineError, match="RuntimeError"):
         make_engine("openvino-fp32", model)
     with caplog.at_level(logging.WARNING, logger="nimblenav.unet"):
-        engine = choose_engine(model, "openvino-int8")
+        engine = choose_engine(model, "openvino-fp32")
     assert engine.name.startswith("torch-")
-    assert "openvino-int8 failed to load" in caplog.text and "using torch instead" in caplog.text
+    assert "openvino-fp32 failed to load" in caplog.text and "using torch instead" in caplog.text
     measured = engines.measure_engines(model, ("torch-fp32", "openvino-fp32"), size=64, repeats=1)
     assert measured[1].error is not None and not measured[1].usable
     assert best_engine(measured) == "torch-fp32"
@@ -174,7 +178,7 @@ def test_every_engine_keeps_the_shipped_models_masks():
     except ImportError:
         pass
     else:
-        expected |= {"openvino-fp32", "openvino-int8"}
+        expected.add("openvino-fp32")
     assert {m.engine for m in loaded} >= expected
     for m in loaded:  # road IoU against fp32 torch eager on a generated road scene
         assert m.mask_iou is not None
