@@ -2,7 +2,7 @@
 
 Naive fp32 eager (eval mode, ``torch.no_grad``, NCHW) against every inference engine
 (``nimblenav.segmentation.unet.engines``: torch fp32 / bf16 fast path, ONNX Runtime fp32 and
-int8 after calibration on generated road scenes, OpenVINO fp32 and int8 on the same ONNX files)
+int8 after calibration on generated road scenes, OpenVINO fp32 on the same fp32 ONNX file)
 and the engine the fast path picks on this machine (``engines.best_engine`` over the same
 measurements, as ``engine="auto"`` does), side by side in one run. Runs are interleaved (naive,
 engine, naive, ...) so that load from other processes hits all alike; medians are reported.
