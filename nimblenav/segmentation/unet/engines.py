@@ -292,25 +292,32 @@ def _mask_iou(a: np.ndarray, b: np.ndarray) -> float:
 
 def measure_engines(model: UNet, names: Sequence[str] = ENGINES, size: int = MEASURE_SIZE,
                     repeats: int = 3) -> List[Measurement]:
-    """Time every engine in ``names`` on one generated road scene; IoU of its mask against fp32 eager."""
+    """Time every engine in ``names`` on one generated road scene; its mask IoU against fp32 eager.
+
+    The IoU is the worse of that scene's and a second one twice the size: an int8 engine kept
+    IoU 0.994 at 256 px and fell to 0.987 at 512 px, and a choice must hold on large frames too.
+    """
     from nimblenav.scenes.roads import make_road_scene
     from nimblenav.segmentation.unet.data import image_to_tensor
 
-    x = image_to_tensor(make_road_scene(size, size, seed=20).image)[None]
+    scenes = [image_to_tensor(make_road_scene(side, side, seed=20 + k).image)[None]
+              for k, side in enumerate((size, 2 * size))]
+    x = scenes[0]
     model = model.eval()
     with torch.inference_mode():
-        ref = model(x)[0, 0].numpy() > 0
+        refs = [model(scene)[0, 0].numpy() > 0 for scene in scenes]
     out: List[Measurement] = []
     for name in names:
         try:
             engine = make_engine(name, model)
-            mask = engine(x)[0, 0].numpy() > 0  # also the warm-up
+            iou = min(_mask_iou(engine(scene)[0, 0].numpy() > 0, ref)  # also the warm-up
+                      for scene, ref in zip(scenes, refs))
             times = []
             for _ in range(repeats):
                 t0 = time.perf_counter()
                 engine(x)
                 times.append(time.perf_counter() - t0)
-            out.append(Measurement(name, statistics.median(times) * 1000, _mask_iou(mask, ref)))
+            out.append(Measurement(name, statistics.median(times) * 1000, iou))
         except (EngineError, RuntimeError) as exc:
             out.append(Measurement(name, error=str(exc)))
     return out
