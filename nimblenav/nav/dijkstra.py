@@ -189,11 +189,12 @@ def _bucket_search(costs: np.ndarray, w: int, seed: int, ends: np.ndarray, steps
 
 
 # Binary heap with decrease-key, for grids whose costs suit no bucket width (a zero cost, or a
-# huge spread): ``keys`` / ``cells`` the heap, ``pos[cell]`` its slot while queued.
+# huge spread), and for distance_field's 4-connected fields: ``keys`` / ``cells`` the heap,
+# ``pos[cell]`` its slot while queued.
 
 
 @jit
-def _sift_up(keys: np.ndarray, cells: np.ndarray, pos: np.ndarray, i: int,
+def heap_sift_up(keys: np.ndarray, cells: np.ndarray, pos: np.ndarray, i: int,
              key: float, cell: int) -> None:  # pragma: no cover - compiled
     """Place ``(key, cell)`` at slot ``i`` or above, moving larger parents down."""
     while i > 0:
@@ -210,7 +211,7 @@ def _sift_up(keys: np.ndarray, cells: np.ndarray, pos: np.ndarray, i: int,
 
 
 @jit
-def _pop(keys: np.ndarray, cells: np.ndarray, pos: np.ndarray, n: int) -> int:  # pragma: no cover - compiled
+def heap_pop(keys: np.ndarray, cells: np.ndarray, pos: np.ndarray, n: int) -> int:  # pragma: no cover - compiled
     """Remove the root of the ``n``-entry heap (the caller has read it): the last entry sifts down."""
     n -= 1
     if n == 0:
@@ -255,12 +256,12 @@ def _heap_expand(costs: np.ndarray, w: int, h: int, u: int, d: float, steps: np.
         if trace[nb] == _UNREACHED:
             trace[nb] = k
             cum[nb] = new
-            _sift_up(keys, cells, pos, n, new, nb)
+            heap_sift_up(keys, cells, pos, n, new, nb)
             n += 1
         elif new < cum[nb]:  # a settled cell never passes: it costs no more than ``d``
             trace[nb] = k
             cum[nb] = new
-            _sift_up(keys, cells, pos, int(pos[nb]), new, nb)
+            heap_sift_up(keys, cells, pos, int(pos[nb]), new, nb)
     return n
 
 
@@ -281,7 +282,7 @@ def _heap_search(costs: np.ndarray, w: int, seed: int, ends: np.ndarray, steps: 
     while n > 0:
         d = float(keys[0])
         u = int(cells[0])
-        n = _pop(keys, cells, pos, n)
+        n = heap_pop(keys, cells, pos, n)
         settled += 1
         if _is_end(ends, u):
             remaining -= 1

@@ -18,6 +18,7 @@ import numpy as np
 from skimage.graph import MCP
 
 from nimblenav.compiled import enabled, jit, register_warm_up
+from nimblenav.nav.dijkstra import heap_pop, heap_sift_up
 
 
 def distance_fields(weights: np.ndarray, *seed_sets: np.ndarray) -> List[np.ndarray]:
@@ -47,41 +48,6 @@ def distance_fields(weights: np.ndarray, *seed_sets: np.ndarray) -> List[np.ndar
 
 
 @jit
-def _heap_push(keys: np.ndarray, vals: np.ndarray, size: int, key: float,
-               val: int) -> int:  # pragma: no cover - compiled
-    """Push (key, val) on the binary min-heap of ``size`` entries; returns the new size."""
-    j = size
-    while j > 0:
-        parent = (j - 1) >> 1
-        if keys[parent] <= key:
-            break
-        keys[j], vals[j] = keys[parent], vals[parent]
-        j = parent
-    keys[j], vals[j] = key, val
-    return size + 1
-
-
-@jit
-def _heap_pop(keys: np.ndarray, vals: np.ndarray, size: int) -> int:  # pragma: no cover - compiled
-    """Drop the root (read it first) of the binary min-heap of ``size`` entries; returns the new size."""
-    size -= 1
-    key, val = keys[size], vals[size]
-    j = 0
-    while True:
-        child = 2 * j + 1
-        if child >= size:
-            break
-        if child + 1 < size and keys[child + 1] < keys[child]:
-            child += 1
-        if keys[child] >= key:
-            break
-        keys[j], vals[j] = keys[child], vals[child]
-        j = child
-    keys[j], vals[j] = key, val
-    return size
-
-
-@jit
 def _neighbour(u: int, step: int, h: int, w: int) -> int:  # pragma: no cover - compiled
     """Flat index of cell ``u``'s 4-neighbour ``step`` (up, down, left, right), -1 off the grid."""
     r, c = u // w, u % w
@@ -99,28 +65,30 @@ def _dijkstra4_kernel(weights: np.ndarray, seeds: np.ndarray,
                       cum: np.ndarray) -> None:  # pragma: no cover - compiled (its numpy twin is MCP)
     """``cum`` = MCP's cumulative costs from ``seeds`` ((K, 2) finite-weight rows, cols) over ``weights``.
 
-    Dijkstra with a binary min-heap of (cost, cell) and lazy deletion: a cell is pushed at most
-    once per improvement, so 4 pushes per cell plus the seeds bound the heap. Negative or infinite
-    weights block (MCP's impassable cells).
+    Dijkstra with :mod:`nimblenav.nav.dijkstra`'s binary heap (decrease-key: each cell queued at
+    most once). Negative or infinite weights block (MCP's impassable cells).
     """
     h, w = weights.shape
     flat_w = weights.ravel()
     dist = cum.ravel()  # a view: cum is C-contiguous
     dist[:] = np.inf
     done = np.zeros(h * w, dtype=np.bool_)
-    keys = np.empty(4 * h * w + seeds.shape[0] + 1, dtype=np.float64)
-    vals = np.empty(keys.shape[0], dtype=np.int64)
+    keys = np.empty(h * w, dtype=np.float64)
+    cells = np.empty(h * w, dtype=np.int64)
+    pos = np.empty(h * w, dtype=np.int64)
     size = 0
     for k in range(seeds.shape[0]):
         c = seeds[k, 0] * w + seeds[k, 1]
         if flat_w[c] < dist[c]:
+            if dist[c] == np.inf:
+                heap_sift_up(keys, cells, pos, size, flat_w[c], c)
+                size += 1
+            else:  # a repeated seed
+                heap_sift_up(keys, cells, pos, int(pos[c]), flat_w[c], c)
             dist[c] = flat_w[c]
-            size = _heap_push(keys, vals, size, dist[c], c)
     while size > 0:
-        d, u = keys[0], vals[0]
-        size = _heap_pop(keys, vals, size)
-        if done[u] or d > dist[u]:
-            continue
+        d, u = keys[0], int(cells[0])
+        size = heap_pop(keys, cells, pos, size)
         done[u] = True
         for step in range(4):
             v = _neighbour(u, step, h, w)
@@ -128,8 +96,12 @@ def _dijkstra4_kernel(weights: np.ndarray, seeds: np.ndarray,
                 continue
             nd = d + flat_w[v]
             if nd < dist[v]:
+                if dist[v] == np.inf:
+                    heap_sift_up(keys, cells, pos, size, nd, v)
+                    size += 1
+                else:
+                    heap_sift_up(keys, cells, pos, int(pos[v]), nd, v)
                 dist[v] = nd
-                size = _heap_push(keys, vals, size, nd, v)
 
 
 def _warm_up() -> None:

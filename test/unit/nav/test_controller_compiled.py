@@ -34,7 +34,7 @@ def use_path(monkeypatch: pytest.MonkeyPatch, path: str) -> None:
         numba = pytest.importorskip("numba")
         # callees first: a kernel is compiled against the kernels it calls
         for module, name in ((footprint, "pose_outline_cost"), (footprint, "_outline_cost_kernel"),
-                             (distance_field, "_heap_push"), (distance_field, "_heap_pop"),
+                             (distance_field, "heap_sift_up"), (distance_field, "heap_pop"),
                              (distance_field, "_neighbour"), (distance_field, "_dijkstra4_kernel"),
                              (rollout_cost, "_rollout_terms_kernel")):
             monkeypatch.setattr(module, name, numba.njit(getattr(module, name)))

@@ -11,7 +11,7 @@ def use_numpy_path(monkeypatch: pytest.MonkeyPatch, numpy_path: bool) -> None:
     """MCP, or the compiled kernel (compiled here if ``NIMBLENAV_NUMBA=0``; skipped without numba)."""
     if not numpy_path and not hasattr(distance_field._dijkstra4_kernel, "py_func"):  # not compiled
         numba = pytest.importorskip("numba")
-        for name in ("_heap_push", "_heap_pop", "_neighbour", "_dijkstra4_kernel"):  # callees first
+        for name in ("heap_sift_up", "heap_pop", "_neighbour", "_dijkstra4_kernel"):  # callees first
             monkeypatch.setattr(distance_field, name, numba.njit(getattr(distance_field, name)))
     monkeypatch.setattr(distance_field, "enabled", lambda: not numpy_path)
 
