@@ -310,15 +310,13 @@ def make_segmenter(method: str, checkpoint: Optional[str] = None, fast: bool = F
 
         return lambda image: controlled.free_space(image, params, fast=fast)
     if method == "unet":
-        if not checkpoint:
-            from nimblenav.segmentation.unet import SHIPPED_CHECKPOINT
-
-            checkpoint = SHIPPED_CHECKPOINT
-        if not os.path.isfile(checkpoint):
-            raise FileNotFoundError(f"U-Net checkpoint '{checkpoint}' does not exist")
         from nimblenav.segmentation.unet import infer
+        from nimblenav.segmentation.unet.checkpoint import resolve_checkpoint
 
-        return lambda image: infer.free_space(image, checkpoint)
+        path = resolve_checkpoint(checkpoint)  # the shipped weights when none is named
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"U-Net checkpoint '{path}' does not exist")
+        return lambda image: infer.free_space(image, path)
     raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
 
 
