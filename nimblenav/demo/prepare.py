@@ -73,14 +73,20 @@ def road_scene(seed: int) -> Tuple[np.ndarray, Dict[str, Any]]:
                          "scale": f"mpp:{scene.resolution_m}", "true_free": scene.road}
 
 
-def make_map(image: np.ndarray, opts: DemoOptions, out_dir: str, known_scale: Optional[str] = None) -> GeneratedMap:
+def map_scale(opts: DemoOptions, image_info: Dict[str, Any]) -> str:
+    """``--scale``, or where it is ``auto`` the generated scene's own scale (its GSD) when it has one."""
+    known = image_info.get("scale")
+    return str(known) if known and opts.scale == "auto" else opts.scale
+
+
+def make_map(image: np.ndarray, opts: DemoOptions, out_dir: str, scale: Optional[str] = None) -> GeneratedMap:
     """Segment, scale and write ``<out_dir>/map.pgm`` + ``map.yaml``; DemoError if it cannot.
 
-    ``known_scale``: the generated scene's own scale (its GSD), used when ``--scale`` is auto.
+    ``scale``: the scale to use (:func:`map_scale`); None: ``--scale``.
     """
     # The rules only mean something to the controlled pipeline (options_from_args refuses others).
     rules = {"map_rule": opts.map_rule, "sigma_rule": opts.sigma_rule} if opts.method == "controlled" else {}
-    scale = known_scale if known_scale and opts.scale == "auto" else opts.scale
+    scale = scale or opts.scale
     config = GeneratorConfig(method=opts.method, checkpoint=opts.checkpoint, scale=scale,
                              fast=opts.fast, fit="grow", controlled=controlled_params(rules))
     try:
@@ -132,13 +138,12 @@ def prepare(opts: DemoOptions, step: Callable[[int, str], None]) -> Tuple[Prepar
                                   + (", hard shadow)" if scene == "arena" else ")")))
     image, image_info = overhead_image(opts)
     write_png(os.path.join(opts.out, OVERHEAD_PNG), image)
-    known_scale = image_info.get("scale")
-    scale = known_scale if known_scale and opts.scale == "auto" else opts.scale
+    scale = map_scale(opts, image_info)
     rules = f" (map_rule {opts.map_rule}, sigma_rule {opts.sigma_rule})" if opts.method == "controlled" else ""
     weights = f" ({os.path.basename(opts.checkpoint) if opts.checkpoint else 'shipped checkpoint'})"
     step(2, f"map: {opts.method} segmentation{rules if opts.method == 'controlled' else weights}, scale {scale}")
     t0 = time.monotonic()
-    generated = make_map(image, opts, opts.out, known_scale)
+    generated = make_map(image, opts, opts.out, scale)
     map_seconds = time.monotonic() - t0
     LOG.info("   %s", generated.summary())
     occ = generated.occupancy()
