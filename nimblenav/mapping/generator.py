@@ -310,12 +310,15 @@ def make_segmenter(method: str, checkpoint: Optional[str] = None, fast: bool = F
 
         return lambda image: controlled.free_space(image, params, fast=fast)
     if method == "unet":
-        from nimblenav.segmentation.unet import infer
-        from nimblenav.segmentation.unet.checkpoint import resolve_checkpoint
+        path = checkpoint
+        if not path:  # the shipped weights (checkpoint imports torch: only then)
+            from nimblenav.segmentation.unet.checkpoint import resolve_checkpoint
 
-        path = resolve_checkpoint(checkpoint)  # the shipped weights when none is named
-        if not os.path.isfile(path):
+            path = resolve_checkpoint(None)
+        if not os.path.isfile(path):  # before torch loads: a wrong path is told without it
             raise FileNotFoundError(f"U-Net checkpoint '{path}' does not exist")
+        from nimblenav.segmentation.unet import infer
+
         return lambda image: infer.free_space(image, path)
     raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
 
