@@ -34,6 +34,14 @@ if [ "$rc" -ne 0 ]; then
   exit 1
 fi
 
+step "pytest integration (ROS masters of their own, network-namespace hosts, faults: test/integration)"
+# (each test starts what it needs, on free ports and in namespaces it makes, and removes it)
+python -m pytest test/integration -ra -p no:cacheprovider 2>&1 | tee "$ROOT/.ws/pytest_integration.log" || rc=$?
+if [ "$rc" -ne 0 ]; then
+  [ "$rc" -eq 5 ] && echo "pytest collected no integration tests: that is a failure here"
+  exit 1
+fi
+
 step "pytest on the numpy path (NIMBLENAV_NUMBA=0: the planner, controller and costmap without numba)"
 # (the tests that compare the two paths ran above, compiled: -k leaves them out here)
 NIMBLENAV_NUMBA=0 python -m pytest test/unit/nav -q -p no:cacheprovider -k "not compiled"
@@ -88,5 +96,7 @@ for stack, (files, tests, bad) in sorted(groups.items()):
     print(f"rostest on {stack}: {files} suites ({tests} test nodes), {bad} failed")
 PY
 unit="$(sed -n 's/^=* \([0-9]*\) passed.*/\1/p' "$ROOT/.ws/pytest.log" | tail -n 1)"
-printf '\nAll NimbleNav tests passed: %s unit tests (pytest), %s rostest results.\n' "${unit:-0}" "$total"
-echo "tests: $(( ${unit:-0} + total )) passed, 0 failed"
+integration="$(sed -n 's/^=* \([0-9]*\) passed.*/\1/p' "$ROOT/.ws/pytest_integration.log" | tail -n 1)"
+printf '\nAll NimbleNav tests passed: %s unit tests and %s integration tests (pytest), %s rostest results.\n' \
+  "${unit:-0}" "${integration:-0}" "$total"
+echo "tests: $(( ${unit:-0} + ${integration:-0} + total )) passed, 0 failed"

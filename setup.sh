@@ -34,7 +34,7 @@ else
 fi
 log "platform: $PLATFORM"
 
-COMMON_APT="python3-venv python3-pip cmake g++ make xvfb xdotool graphviz"
+COMMON_APT="python3-venv python3-pip cmake g++ make xvfb xdotool graphviz iproute2 openssh-server python3-paramiko"
 if [ "$PLATFORM" = debian12 ]; then
   # Debian's own ROS 1 (ros_comm 1.15.15, ROS under /usr). No navigation stack exists here.
   APT="$COMMON_APT catkin python3-catkin-pkg python3-empy python3-rospy python3-roslaunch
