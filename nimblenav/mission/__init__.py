@@ -23,6 +23,16 @@ from nimblenav.mission.model import (
     loads_mission,
     parse_mission,
 )
+from nimblenav.mission.progress import (
+    MissionProgress,
+    ProgressError,
+    ProgressMismatchError,
+    apply_progress,
+    load_progress,
+    mission_fingerprint,
+    progress_of,
+    write_progress,
+)
 from nimblenav.mission.summary import (
     AgentRecord,
     AttemptRecord,
@@ -40,5 +50,7 @@ __all__ = [
     "MissionError", "MissionScheduler", "Outcome", "SchedulerConfig", "SendGoal", "bounds_check",
     "grid_check", "hungarian_assign", "load_mission", "loads_mission", "outcome_from_status",
     "parse_mission", "summary_lines", "write_summary", "AgentRecord", "AttemptRecord", "GoalRecord",
-    "MissionSummary", "SummaryError", "load_summary",
+    "MissionSummary", "SummaryError", "load_summary", "MissionProgress", "ProgressError",
+    "ProgressMismatchError", "apply_progress", "load_progress", "mission_fingerprint", "progress_of",
+    "write_progress",
 ]

@@ -254,6 +254,47 @@ class MissionScheduler:
                     tracker.fail(now, Outcome.NO_AGENT, f"its agent {agent} was lost: {reason}")
         self._settle(now)
 
+    def on_agent_back(self, agent: str) -> bool:
+        """A lost (DEAD) agent's move_base is back: the agent is IDLE and takes goals again.
+
+        Its own waypoints still pending that were released to the others when it was lost are
+        its own again (so it visits them in order), and goals it was left out of only because it
+        was lost are open to it again; goals it used up its tries on stay closed. What it was
+        running when lost was already ended (AGENT_LOST) and retried or reassigned. Returns
+        False (and does nothing) if the agent was not lost.
+        """
+        info = self.agents.get(agent)
+        if info is None or info.status is not AgentStatus.DEAD or self.done:
+            return False
+        now = self.clock()
+        self._set_idle(info, now)
+        info.reason = ""
+        info.epoch += 1  # it may have moved while lost: its cached plan costs are stale
+        reclaimed = []
+        for tracker in self.trackers.values():
+            if tracker.readmit(agent) and tracker.state is GoalState.PENDING \
+                    and tracker.spec.agent == agent and tracker.pinned is None:
+                tracker.pinned = agent
+                reclaimed.append(tracker.goal_id)
+        self._event("agent_back", agent=agent, reclaimed=reclaimed)
+        return True
+
+    def resume_goal(self, goal_id: str, reached: bool, agent: Optional[str] = None,
+                    earlier_attempts: int = 0) -> None:
+        """Before the mission starts: carry over one goal from an earlier run (a state file).
+
+        A goal ``reached`` there is SUCCEEDED and never sent; any other goal keeps only its count
+        of earlier attempts and is tried again from scratch (a resumed mission gives it a new go).
+        """
+        if self.started_at is not None:
+            raise ValueError("resume_goal: the mission has already started")
+        tracker = self.trackers[goal_id]
+        if reached:
+            tracker.mark_reached(self.clock(), agent, earlier_attempts)
+            self._event("goal_resumed", goal=goal_id, agent=agent, earlier_attempts=tracker.earlier_attempts)
+        else:
+            tracker.earlier_attempts = max(0, int(earlier_attempts))
+
     def on_agent_free(self, agent: str) -> None:
         """A HELD agent's move_base has no goal running any more: it may be given work again."""
         info = self.agents.get(agent)

@@ -85,6 +85,10 @@ class GoalRecord:
     traveled_m: Optional[float] = None
     text: str = ""
     history: Tuple[AttemptRecord, ...] = ()
+    #: Reached in an earlier run and taken from the dispatcher's state file (not sent in this one).
+    resumed: bool = False
+    #: Attempts made in earlier runs of the mission (``attempts`` counts this run's only).
+    earlier_attempts: int = 0
 
     @property
     def succeeded(self) -> bool:
@@ -122,6 +126,8 @@ class MissionSummary:
     dropped_agents: Tuple[str, ...] = ()
     refused: bool = False
     problems: Tuple[str, ...] = ()
+    #: Malformed input messages (maps) the dispatcher rejected during the mission.
+    rejected_messages: int = 0
 
     @property
     def goals_total(self) -> int:
@@ -146,6 +152,7 @@ class MissionSummary:
                                "stopped_reason": self.stopped_reason, "goals_total": self.goals_total,
                                "goals_succeeded": self.goals_succeeded, "goals_failed": self.goals_failed,
                                "wall_s": self.wall_s, "plan_calls": self.plan_calls,
+                               "rejected_messages": self.rejected_messages,
                                "agents": {n: dataclasses.asdict(a) for n, a in self.agents.items()},
                                "dropped_agents": list(self.dropped_agents),
                                "goals": [dataclasses.asdict(g) for g in self.goals]}
@@ -214,6 +221,8 @@ def summary_lines(summary: MissionSummary) -> List[str]:
         head += f"; dropped agents: {', '.join(summary.dropped_agents)}"
     if summary.stopped_reason:
         head += f"; stopped: {summary.stopped_reason}"
+    if summary.rejected_messages:
+        head += f"; {summary.rejected_messages} malformed message(s) rejected"
     return [head] + [_goal_line(goal) for goal in summary.goals]
 
 
@@ -222,6 +231,8 @@ def _goal_line(goal: GoalRecord) -> str:
             f"time {'-' if goal.time_s is None else f'{goal.time_s:.1f} s'}, "
             f"planned {'-' if goal.planned_path_m is None else f'{goal.planned_path_m:.2f} m'}, "
             f"travelled {goal.traveled_m or 0.0:.2f} m")
-    if not goal.succeeded and goal.text:
+    if goal.resumed:
+        line += f" (resumed: reached in an earlier run, {goal.earlier_attempts} attempt(s))"
+    elif not goal.succeeded and goal.text:
         line += f" ({goal.text})"
     return line

@@ -101,6 +101,11 @@ class GoalTracker:
     final_text: str = ""
     final_outcome: Optional[Outcome] = None
     finished_at: Optional[float] = None
+    #: Attempts made in an earlier run of the mission (read from its state file on resume).
+    earlier_attempts: int = 0
+    #: Reached in an earlier run: taken from the state file, never sent in this one.
+    resumed: bool = False
+    resumed_agent: Optional[str] = None
 
     def __post_init__(self) -> None:
         if self.pinned is None:
@@ -213,6 +218,26 @@ class GoalTracker:
             self.final_text = "no live agent could take this goal"
         self.state, self.finished_at, self.retry_agent = GoalState.FAILED, now, None
 
+    def mark_reached(self, now: float, agent: Optional[str], earlier_attempts: int) -> None:
+        """Mark a goal SUCCEEDED in an earlier run of the mission (resume): it is not sent again."""
+        if self.state is not GoalState.PENDING or self.attempts:
+            raise ValueError(f"goal {self.goal_id!r} already ran in this mission: it cannot be resumed")
+        self.state, self.finished_at, self.resumed = GoalState.SUCCEEDED, now, True
+        self.earlier_attempts = max(0, int(earlier_attempts))
+        self.final_outcome = Outcome.SUCCEEDED
+        self.final_text = "reached in an earlier run (taken from the state file)"
+        self.resumed_agent = agent
+
+    def readmit(self, agent: str) -> bool:
+        """Let ``agent`` take this goal again after it was lost and came back; True if it may.
+
+        An agent is left out for good only when it used up its tries; one left out because its
+        move_base disappeared (an agent fault, which is no try) is admitted again.
+        """
+        if agent in self.excluded and self.tries_on(agent) < self.max_attempts:
+            self.excluded.discard(agent)
+        return not self.terminal and agent not in self.excluded
+
     def cancel(self, now: float) -> Optional[Attempt]:
         """Stop the goal because the mission stops: the attempt in progress ends CANCELLED."""
         attempt = self.current
@@ -225,6 +250,7 @@ class GoalTracker:
     def record(self) -> GoalRecord:
         """The goal's line of the mission summary: agent, result, attempts, time, path length."""
         last = self.attempts[-1] if self.attempts else None
+        agent = last.agent if last else self.resumed_agent
         first_start = self.attempts[0].start if self.attempts else None
         time_s = None
         if first_start is not None and self.finished_at is not None:
@@ -232,8 +258,9 @@ class GoalTracker:
         result = (self.state.value if self.state is GoalState.SUCCEEDED
                   else (self.final_outcome.value if self.final_outcome else self.state.value))
         return GoalRecord(goal=self.goal_id, x=self.spec.x, y=self.spec.y, yaw=self.spec.yaw,
-                          agent=last.agent if last else None, result=result, state=self.state.value,
+                          agent=agent, result=result, state=self.state.value,
                           attempts=len(self.attempts), time_s=time_s,
                           planned_path_m=_round(last.planned_m) if last else None,
                           traveled_m=_round(sum(a.traveled_m for a in self.attempts)),
-                          text=self.final_text, history=tuple(a.record() for a in self.attempts))
+                          text=self.final_text, history=tuple(a.record() for a in self.attempts),
+                          resumed=self.resumed, earlier_attempts=self.earlier_attempts)
