@@ -89,18 +89,22 @@ class Launch:
     a master it starts itself only 10 s, which a busy machine can exceed.
     """
 
-    def __init__(self, launch_file: str, port: int, logs: str, env: Dict[str, str]) -> None:
+    def __init__(self, launch_file: str, port: int, logs: str, env: Dict[str, str],
+                 args: Sequence[str] = (), prefix: Sequence[str] = ()) -> None:
+        """``args``: roslaunch's ``name:=value`` args; ``prefix``: where both run (``ip netns exec NS``)."""
         self.launch_file = launch_file
+        self.args, self.prefix = list(args), list(prefix)
         self.logs = logs
         self.env = env
-        self.master = Child("rosmaster", ["rosmaster", "--core", "-p", str(port), "-w", "3"],
+        self.master = Child("rosmaster", [*self.prefix, "rosmaster", "--core", "-p", str(port), "-w", "3"],
                             os.path.join(logs, "rosmaster.log"), env)
         self.roslaunch: Optional[Child] = None
         self.log_path = os.path.join(logs, "roslaunch.log")
 
     def start_roslaunch(self) -> None:
         """roslaunch the demo's file (the master is up): it adds rosout and every node."""
-        self.roslaunch = Child("roslaunch", ["roslaunch", self.launch_file], self.log_path, self.env)
+        self.roslaunch = Child("roslaunch", [*self.prefix, "roslaunch", self.launch_file, *self.args],
+                               self.log_path, self.env)
 
     def dead(self) -> Optional[str]:
         """Why the stack is gone, or None while the master (and roslaunch, once started) run."""
