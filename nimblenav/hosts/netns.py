@@ -63,9 +63,7 @@ def pid_netns_inode(pid: int) -> Optional[int]:
 
 
 def _setns(fd: int) -> None:
-    if hasattr(os, "setns"):  # Python 3.12+
-        os.setns(fd, CLONE_NEWNET)
-        return
+    # libc's setns (os.setns is Python 3.12+)
     libc = ctypes.CDLL(None, use_errno=True)
     if libc.setns(fd, CLONE_NEWNET) != 0:
         err = ctypes.get_errno()
