@@ -4,7 +4,7 @@
 path length from each agent's ``make_plan``) with scipy's Hungarian solver. :class:`MissionScheduler`
 is the dispatcher's ROS-free core: it owns the goal trackers and the agents' states, and on each
 :meth:`~MissionScheduler.step` returns the commands to carry out (send a goal, cancel one). Results,
-feedback and lost agents are fed back in through ``on_*`` calls. Pool goals are assigned only to
+feedback, lost agents and agents that came back are fed back in through ``on_*`` calls. Pool goals are assigned only to
 agents that are idle at that moment, so the assignment is redone each time agents finish: a goal
 is never promised to a busy agent that may be slow or die. Time comes from an injected clock and
 costs from an injected function, so unit tests run it with a fake clock and fake agents.
@@ -78,7 +78,7 @@ class AgentStatus(str, Enum):
     BUSY = "BUSY"
     CANCELLING = "CANCELLING"   # its goal was cancelled; waiting for move_base to let go
     HELD = "HELD"               # someone else's goal preempted ours: wait until move_base is idle
-    DEAD = "DEAD"               # its move_base is gone; dropped for the rest of the mission
+    DEAD = "DEAD"               # its move_base is gone; dropped until it comes back (on_agent_back)
 
 
 @dataclass
@@ -229,7 +229,7 @@ class MissionScheduler:
             self.trackers[info.goal_id].feedback(x, y)
 
     def on_agent_lost(self, agent: str, reason: str) -> None:
-        """Drop ``agent`` for the rest of the mission; its goals go to the others."""
+        """Drop ``agent`` (until :meth:`on_agent_back`); its goals go to the others."""
         info = self.agents.get(agent)
         if info is None or info.status is AgentStatus.DEAD:
             return

@@ -9,7 +9,19 @@ Result handling: SUCCEEDED ends a goal; ABORTED (or the dispatcher's own timeout
 goal is cancelled) retries it up to the mission's ``max_attempts`` on that robot, then on others;
 PREEMPTED means someone else's goal took the robot (rviz's 2D Nav Goal, another client), so the
 robot is held until its move_base is idle again and the goal is retried; a robot whose move_base
-disappears is dropped and its goals go to the others. On shutdown every running goal is cancelled.
+disappears is dropped and its goals go to the others. A dropped robot rejoins when its move_base
+is back (connected and sending status for ~server_back_s): whatever its move_base still runs from
+before is cancelled (cancel-all), and it takes goals again, its own pending waypoints first. On
+shutdown every running goal is cancelled.
+
+Faults of the ground station: with ~state_file the progress is saved after every change of a
+goal's state (:mod:`nimblenav.mission.progress`), and a dispatcher started again with the same
+mission and state file does not send the goals already reached (failed ones are tried again). The
+ROS master is polled every second (rospy does not notice it is gone); after ~master_lost_s
+without it the dispatcher cancels its goals, saves its progress and summary, and exits with code 3,
+to be restarted with the master. Malformed maps on ~map_topic (data length not width x height,
+resolution not positive, origin not finite) are rejected, counted (``rejected_messages`` in the
+progress snapshots, the summary and the state file) and never change the goal check.
 
 ROS Parameters:
     ~mission (str): path of the mission YAML (see :mod:`nimblenav.mission.model`).
@@ -25,7 +37,13 @@ ROS Parameters:
     ~server_lost_s (float, 3.0): the agent is dropped when its move_base has been disconnected
         (the process is gone: its status topic has no publisher connected) for this long ...
     ~server_silent_s (float, 30.0): ... or, still connected, has sent no action status for this
-        long (hung). Kept long, because an overloaded machine delays status messages.
+        long (hung, or its network is cut: TCP stays connected). Kept long, because an
+        overloaded machine delays status messages.
+    ~server_back_s (float, 1.0): a dropped agent rejoins once its status topic is connected and
+        has sent fresh status (each message less than 1 s after the previous) for this long.
+    ~state_file (str, ""): save the mission's progress there (JSON, atomically) and resume from
+        it at start; a file of another mission or a corrupt one is refused (exit code 2).
+    ~master_lost_s (float, 5.0): exit (code 3) when the ROS master has not answered for this long.
     ~map_topic (str, "/map"), ~map_wait_s (float, 10.0), ~check_map (bool, true): refuse goals
         off the map; ~refuse_occupied (bool, false): also refuse goals in occupied cells.
         With ~check_map the topic stays subscribed: a new map (a new capture from map_generator)
@@ -35,7 +53,10 @@ ROS Parameters:
     ~rate_hz (float, 10.0), ~cancel_wait_s (float, 2.0), ~mission_timeout_s (float, 0 = none).
     ~summary_file (str, ""): write the summary there (.json or .csv).
     ~one_shot (bool, true): exit when the mission ends; exit code 0 = every goal succeeded,
-        1 = the mission ran but some goal failed, 2 = refused or could not start.
+        1 = the mission ran but some goal failed, 2 = refused or could not start (also: a state
+        file of another mission, or a corrupt one), 3 = the ROS master was lost (progress saved
+        in ~state_file: restart the master, then the dispatcher with the same ~mission and
+        ~state_file to resume).
 
 Publishers:
     ~progress (std_msgs/String, JSON): every mission event, and a snapshot every second.
@@ -50,17 +71,22 @@ Services (clients):
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
+import http.client
 import json
 import math
+import os
 import queue
 import sys
 import threading
 import time
+import xmlrpc.client
 from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Tuple
 
 import actionlib
 import numpy as np
+import rosgraph
 import rospy
 import tf2_ros
 import yaml
@@ -78,21 +104,34 @@ from nimblenav.mission import (
     MapCheck,
     Mission,
     MissionError,
+    MissionProgress,
     MissionScheduler,
     MissionSummary,
     Outcome,
+    ProgressError,
     SchedulerConfig,
     SendGoal,
+    apply_progress,
     grid_check,
     load_mission,
+    load_progress,
     outcome_from_status,
     parse_mission,
+    progress_of,
     summary_lines,
+    write_progress,
     write_summary,
 )
 from nimblenav.ros.msg_conv import grid_from_msg
 
-EXIT_OK, EXIT_FAILED, EXIT_REFUSED = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_REFUSED, EXIT_MASTER_LOST = 0, 1, 2, 3
+
+#: Mission events after which the state file is rewritten: each changes some goal's state.
+_STATE_EVENTS = frozenset({"attempt_end", "goal_failed", "goal_resumed", "reassigned", "agent_back",
+                           "map_changed", "mission_done"})
+#: A rejoining agent's status messages must come at most this far apart to count as "back"
+#: (actionlib servers publish status at 5 Hz by default).
+_FRESH_STATUS_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -111,6 +150,9 @@ class DispatcherConfig:
     server_wait_s: float
     server_lost_s: float
     server_silent_s: float
+    server_back_s: float
+    state_file: str
+    master_lost_s: float
     map_topic: str
     map_wait_s: float
     check_map: bool
@@ -140,6 +182,9 @@ def load_config() -> DispatcherConfig:
         server_wait_s=float(rospy.get_param("~server_wait_s", 30.0)),
         server_lost_s=float(rospy.get_param("~server_lost_s", 3.0)),
         server_silent_s=float(rospy.get_param("~server_silent_s", 30.0)),
+        server_back_s=float(rospy.get_param("~server_back_s", 1.0)),
+        state_file=str(rospy.get_param("~state_file", "")),
+        master_lost_s=float(rospy.get_param("~master_lost_s", 5.0)),
         map_topic=str(rospy.get_param("~map_topic", "/map")),
         map_wait_s=float(rospy.get_param("~map_wait_s", 10.0)),
         check_map=bool(rospy.get_param("~check_map", True)),
@@ -156,6 +201,103 @@ def path_length(poses: List[PoseStamped]) -> float:
     """The length of a nav_msgs/Path's poses, in metres."""
     return sum(math.hypot(b.pose.position.x - a.pose.position.x, b.pose.position.y - a.pose.position.y)
                for a, b in zip(poses, poses[1:]))
+
+
+def map_problem(msg: OccupancyGrid) -> Optional[str]:
+    """Why an OccupancyGrid cannot be a map (None if it can): its cells and geometry must agree.
+
+    Checked before anything else reads it: a grid whose data do not fill width x height, or
+    with a resolution or origin that is not a finite positive / finite number, would make the
+    goal check index out of range or compare against NaN (every goal on or off the map).
+    """
+    info = msg.info
+    if info.width <= 0 or info.height <= 0:
+        return f"empty grid ({info.width} x {info.height} cells)"
+    if len(msg.data) != info.width * info.height:
+        return f"{len(msg.data)} cells of data for {info.width} x {info.height} = {info.width * info.height}"
+    if not (math.isfinite(info.resolution) and info.resolution > 0):
+        return f"resolution {info.resolution!r} m/cell is not a positive number"
+    p, q = info.origin.position, info.origin.orientation
+    if not all(math.isfinite(v) for v in (p.x, p.y, p.z, q.x, q.y, q.z, q.w)):
+        return f"origin ({p.x!r}, {p.y!r}, {p.z!r}) or its orientation is not finite"
+    return None
+
+
+def server_ready(client: actionlib.SimpleActionClient) -> bool:
+    """Is the action server connected on all five topics now? (actionlib's wait_for_server, no wait).
+
+    actionlib only offers a blocking wait, whose timeout follows ROS time (stalled under sim time
+    when /clock stops); the liveness check runs every cycle of the main loop and must not block.
+    """
+    ac = client.action_client
+    status = ac.last_status_msg
+    if not status:
+        return False
+    server_id = status._connection_header.get("callerid") if status._connection_header else None
+    if not server_id or not (ac.pub_goal.impl.has_connection(server_id)
+                             and ac.pub_cancel.impl.has_connection(server_id)):
+        return False
+    return (any(c.callerid_pub == server_id for c in ac.result_sub.impl.connections)
+            and any(c.callerid_pub == server_id for c in ac.feedback_sub.impl.connections))
+
+
+class _TimeoutTransport(xmlrpc.client.Transport):
+    """XML-RPC over HTTP with a socket timeout: a master behind a cut network must not hang the poll."""
+
+    def __init__(self, timeout_s: float) -> None:
+        super().__init__()
+        self.timeout_s = timeout_s
+
+    def make_connection(self, host: Any) -> http.client.HTTPConnection:
+        conn = super().make_connection(host)
+        conn.timeout = self.timeout_s
+        return conn
+
+
+class MasterWatch:
+    """Polls the ROS master's getPid every ``period_s`` in a daemon thread; rospy never notices a
+    master that is gone (topics keep flowing peer to peer), so the dispatcher asks itself.
+
+    ``silent_s()`` is how long the master has not answered (wall clock: sim time may stop with it).
+    """
+
+    def __init__(self, uri: str, caller_id: str, period_s: float = 1.0, timeout_s: float = 2.0) -> None:
+        self.uri = uri
+        self.caller_id = caller_id
+        self.period_s = period_s
+        self.timeout_s = timeout_s
+        self.last_ok = time.monotonic()
+        self.last_error = ""
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="master_watch", daemon=True)
+
+    def start(self) -> MasterWatch:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def silent_s(self) -> float:
+        return time.monotonic() - self.last_ok
+
+    def poll(self) -> bool:
+        """Ask the master once; True if it answered."""
+        proxy = xmlrpc.client.ServerProxy(self.uri, transport=_TimeoutTransport(self.timeout_s))
+        try:
+            code, _msg, _pid = proxy.getPid(self.caller_id)
+        except (OSError, xmlrpc.client.Error, http.client.HTTPException, ValueError) as exc:
+            self.last_error = str(exc) or type(exc).__name__
+            return False
+        if code != 1:
+            self.last_error = f"getPid answered code {code}"
+            return False
+        self.last_ok = time.monotonic()
+        return True
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self.period_s):
+            self.poll()
 
 
 def map_check_from_msg(msg: OccupancyGrid, refuse_occupied: bool) -> MapCheck:
@@ -201,11 +343,14 @@ class Agent:
         self.last_xy: Optional[Tuple[float, float]] = None
         self.active_token: Optional[int] = None
         self.warned_plan = False
+        self.dropped_at: Optional[float] = None  # ROS time it was dropped (None while live)
+        self.back_since: Optional[float] = None  # since when its dropped server looks back
+        self.prev_status: Optional[float] = None  # the status message before last_status
         self.status_sub = rospy.Subscriber(f"/{name}/{cfg.action_name}/status", GoalStatusArray,
                                             self._on_status, queue_size=1)
 
     def _on_status(self, msg: GoalStatusArray) -> None:
-        self.last_status = rospy.get_time()
+        self.prev_status, self.last_status = self.last_status, rospy.get_time()
         # PENDING, ACTIVE, PREEMPTING, RECALLING: move_base is still busy with some goal.
         self.busy = any(s.status in (0, 1, 6, 7) for s in msg.status_list)
 
@@ -213,7 +358,8 @@ class Agent:
 class GoalDispatcher:
     """The node: mission in, goals out, summary at the end."""
 
-    def __init__(self, cfg: DispatcherConfig, mission: Mission, first_map: Optional[OccupancyGrid] = None) -> None:
+    def __init__(self, cfg: DispatcherConfig, mission: Mission, first_map: Optional[OccupancyGrid] = None,
+                 resume: Optional[MissionProgress] = None) -> None:
         self.cfg = cfg
         self.mission = mission
         # the map the mission was checked against: the latched copy the subscriber gets first is no change
@@ -233,13 +379,32 @@ class GoalDispatcher:
             batch_cost_fn=self.batch_plan_costs,
             config=SchedulerConfig(plan_candidates=cfg.plan_candidates, cancel_wait_s=cfg.cancel_wait_s,
                                    mission_timeout_s=cfg.mission_timeout_s))
+        self.rejected_messages = 0  # malformed input messages (maps), counted in the callbacks
+        self.master_lost = ""  # why the master is considered lost ("" while it answers)
+        self.master_watch: Optional[MasterWatch] = None
+        if resume is not None:
+            reached = apply_progress(self.scheduler, resume)
+            self.rejected_messages = resume.rejected_messages
+            rospy.loginfo("resuming mission %s from %s: %d of %d goals already reached%s", mission.name,
+                          cfg.state_file, len(reached), len(mission.goals),
+                          f" ({', '.join(reached)}): not sent again" if reached else "")
         self.lock = threading.Lock()
         self.map_sub = (rospy.Subscriber(cfg.map_topic, OccupancyGrid, self._on_map, queue_size=1, buff_size=2 ** 24)
                         if cfg.check_map else None)
         rospy.on_shutdown(self.shutdown)
 
     def _on_map(self, msg: OccupancyGrid) -> None:
-        """A map on ~map_topic: if it differs from the last one, queue its check for the main loop."""
+        """A map on ~map_topic: if it differs from the last one, queue its check for the main loop.
+
+        A malformed one is rejected first (counted, one throttled warning): it must not replace
+        the map the goals are checked against.
+        """
+        problem = map_problem(msg)
+        if problem is not None:
+            self.rejected_messages += 1  # only this callback's thread writes it
+            rospy.logwarn_throttle(5.0, f"rejected a malformed map on {self.cfg.map_topic} ({problem}); "
+                                        f"{self.rejected_messages} rejected so far, the goal check is unchanged")
+            return
         key = map_key(msg)
         if key == self._map_key:
             return
@@ -387,12 +552,44 @@ class GoalDispatcher:
                 self.agents[name].active_token = None
             self.scheduler.on_result(name, token, outcome, text or "")
 
+    def _check_rejoin(self, name: str, agent: Agent, now: float) -> None:
+        """A dropped agent whose move_base is back (connected, fresh status for ~server_back_s) rejoins."""
+        fresh = (agent.status_sub.get_num_connections() > 0 and agent.last_status is not None
+                 and agent.prev_status is not None
+                 and agent.last_status > (agent.dropped_at if agent.dropped_at is not None else -math.inf)
+                 and now - agent.last_status < _FRESH_STATUS_S
+                 and agent.last_status - agent.prev_status < _FRESH_STATUS_S
+                 and server_ready(agent.client))
+        if not fresh:
+            agent.back_since = None
+            return
+        if agent.back_since is None:
+            agent.back_since = now
+        if now - agent.back_since < self.cfg.server_back_s:
+            return
+        # Whatever it still runs from before its drop (a cut network hid our cancel) must stop.
+        agent.client.cancel_all_goals()
+        lost_for = now - agent.dropped_at if agent.dropped_at is not None else 0.0
+        agent.dropped_at = agent.back_since = None
+        agent.active_token = None
+        agent.last_connected = now
+        if self.scheduler.on_agent_back(name):
+            rospy.logwarn("%s: move_base server %s is back after %.1f s: cancelled whatever it still ran, "
+                          "the agent rejoins the mission", name, agent.client.action_client.ns, lost_for)
+
     def _check_liveness(self) -> None:
-        """Release held agents whose move_base is idle; drop agents whose move_base is gone."""
+        """Release held agents whose move_base is idle; drop agents whose move_base is gone;
+        let dropped agents whose move_base is back rejoin."""
         now = rospy.get_time()
         live = self.scheduler.live_agents()
         for name, agent in self.agents.items():
-            if name not in live or agent.last_status is None:
+            if name not in live:
+                if not self.scheduler.done:
+                    if agent.dropped_at is None:
+                        agent.dropped_at = now  # dropped at start: its server never came up
+                    self._check_rejoin(name, agent, now)
+                continue
+            if agent.last_status is None:
                 continue
             info = self.scheduler.agents[name]
             if info.status is AgentStatus.HELD and agent.last_status > info.since and not agent.busy:
@@ -411,6 +608,7 @@ class GoalDispatcher:
             rospy.logerr("%s: %s: dropped, its goals go to the others", name, reason)
             agent.client.cancel_goal()  # in case it only stalled: it must not drive on
             agent.active_token = None
+            agent.dropped_at, agent.back_since = now, None
             self.scheduler.on_agent_lost(name, reason)
 
     def _execute(self, commands: List[Any]) -> None:
@@ -427,14 +625,39 @@ class GoalDispatcher:
                     agent.client.cancel_goal()
 
     def _publish_events(self) -> None:
+        changed = False
         for event in self.scheduler.drain_events():
             self.progress_pub.publish(String(data=json.dumps(event)))
             rospy.loginfo("mission: %s", _event_text(event))
+            changed = changed or event.get("event") in _STATE_EVENTS
+        if changed:
+            self.save_state()
 
     def _publish_snapshot(self) -> None:
         snap = self.scheduler.progress()
         snap["event"] = "progress"
+        snap["rejected_messages"] = self.rejected_messages
         self.progress_pub.publish(String(data=json.dumps(snap)))
+
+    def save_state(self) -> None:
+        """Rewrite ~state_file (atomically) with every goal's state; a failure is logged, not fatal."""
+        if not self.cfg.state_file:
+            return
+        try:
+            write_progress(progress_of(self.scheduler, self.rejected_messages), self.cfg.state_file)
+        except (OSError, ValueError) as exc:
+            rospy.logerr_throttle(10.0, f"cannot write the state file {self.cfg.state_file}: {exc}")
+
+    def _check_master(self) -> bool:
+        """True (and ``master_lost`` set) once the master has not answered for ~master_lost_s."""
+        watch = self.master_watch
+        if watch is None or self.cfg.master_lost_s <= 0 or watch.silent_s() < self.cfg.master_lost_s:
+            return False
+        saved = f"progress saved in {self.cfg.state_file}" if self.cfg.state_file else "no ~state_file set"
+        self.master_lost = (f"ROS master at {watch.uri} unreachable for {watch.silent_s():.0f} s "
+                            f"({watch.last_error}): exiting; {saved}; restart the master and the dispatcher "
+                            "with the same ~mission and ~state_file to resume")
+        return True
 
     def run(self) -> int:
         """Run the mission to its end; returns the exit code."""
@@ -445,9 +668,12 @@ class GoalDispatcher:
                     self.scheduler.on_agent_lost(name, "no move_base action server at start")
         if not up:
             rospy.logerr("mission %s: no agent's move_base came up; nothing to do", self.mission.name)
+        self.master_watch = MasterWatch(rosgraph.get_master_uri(), rospy.get_name()).start()
         rate = rospy.Rate(self.cfg.rate_hz)
         last_snapshot = 0.0
         while not rospy.is_shutdown():
+            if self._check_master():
+                break
             with self.lock:
                 try:
                     self._drain_inputs()
@@ -465,6 +691,13 @@ class GoalDispatcher:
                 rate.sleep()
             except rospy.ROSInterruptException:
                 break
+        self.master_watch.stop()
+        if self.master_lost:
+            rospy.logerr("%s", self.master_lost)
+            with self.lock:  # cancels go peer to peer: they still reach the robots
+                self._execute(self.scheduler.stop("ROS master lost"))
+            self.finish()
+            return EXIT_MASTER_LOST
         if not self.scheduler.done:  # interrupted: the shutdown hook has cancelled the goals
             with self.lock:
                 self.scheduler.stop("dispatcher shut down")
@@ -476,11 +709,12 @@ class GoalDispatcher:
         return EXIT_OK if self.scheduler.succeeded else EXIT_FAILED
 
     def finish(self) -> None:
-        """Log, publish and write the summary."""
-        summary = self.scheduler.summary()
+        """Log, publish and write the summary; save the state file a last time."""
+        self.save_state()
+        summary = dataclasses.replace(self.scheduler.summary(), rejected_messages=self.rejected_messages)
         for line in summary_lines(summary):
             (rospy.loginfo if summary.succeeded else rospy.logwarn)(line)
-        if not rospy.is_shutdown():
+        if not rospy.is_shutdown() and not self.master_lost:
             self._publish_snapshot()
             self.summary_pub.publish(String(data=json.dumps(summary.to_dict())))
         if self.cfg.summary_file:
@@ -509,6 +743,30 @@ def _event_text(event: Dict[str, Any]) -> str:
     return f"[{event.get('t', 0):.1f} s] {event.get('event')} {fields}"
 
 
+def wait_for_map(cfg: DispatcherConfig) -> OccupancyGrid:
+    """The first well-formed map on ~map_topic within ~map_wait_s (MissionError if none came).
+
+    Malformed maps are skipped with a warning: the mission is checked against a real map or not at all.
+    """
+    deadline = time.monotonic() + cfg.map_wait_s
+    last_problem = ""
+    while True:
+        left = deadline - time.monotonic()
+        try:
+            if left <= 0:
+                raise rospy.ROSException("timeout")
+            msg = rospy.wait_for_message(cfg.map_topic, OccupancyGrid, timeout=left)
+        except rospy.ROSException:
+            why = f" (the last one was malformed: {last_problem})" if last_problem else ""
+            raise MissionError([f"no map on {cfg.map_topic} within {cfg.map_wait_s:g} s{why}, so goals cannot "
+                                "be checked against it (start the map server, or set ~check_map false)"],
+                               cfg.mission or "~mission_yaml") from None
+        last_problem = map_problem(msg) or ""
+        if not last_problem:
+            return msg
+        rospy.logwarn_throttle(5.0, f"skipping a malformed map on {cfg.map_topic}: {last_problem}")
+
+
 def read_mission(cfg: DispatcherConfig) -> Tuple[Mission, Optional[OccupancyGrid]]:
     """Load and validate the mission named by the parameters (MissionError if refused).
 
@@ -517,12 +775,7 @@ def read_mission(cfg: DispatcherConfig) -> Tuple[Mission, Optional[OccupancyGrid
     map_check = None
     msg = None
     if cfg.check_map:
-        try:
-            msg = rospy.wait_for_message(cfg.map_topic, OccupancyGrid, timeout=cfg.map_wait_s)
-        except rospy.ROSException:
-            raise MissionError([f"no map on {cfg.map_topic} within {cfg.map_wait_s:g} s, so goals cannot "
-                                "be checked against it (start the map server, or set ~check_map false)"],
-                               cfg.mission or "~mission_yaml") from None
+        msg = wait_for_map(cfg)
         map_check = map_check_from_msg(msg, cfg.refuse_occupied)
     agents = list(cfg.agents) if cfg.agents else None
     if cfg.mission:
@@ -563,10 +816,35 @@ def main() -> None:
     else:
         rospy.loginfo("mission %s from %s: %d goal(s) for %s", mission.name, mission.source,
                       len(mission.goals), ", ".join(mission.agents))
-        node = GoalDispatcher(cfg, mission, first_map)
-        code = node.run()
+        try:
+            resume = load_progress(cfg.state_file, mission) if cfg.state_file else None
+        except ProgressError as exc:
+            # Refused, and the file is left as it is: it is the evidence of what happened.
+            refuse(cfg, MissionError([str(exc)], cfg.state_file))
+            code = EXIT_REFUSED
+        else:
+            node = GoalDispatcher(cfg, mission, first_map, resume)
+            code = node.run()
+    if code == EXIT_MASTER_LOST:
+        _exit_without_master(code)
     if not cfg.one_shot and not rospy.is_shutdown():
         rospy.spin()
     time.sleep(0.2)  # latched summary: let subscribers that are connecting get it
     rospy.signal_shutdown(f"mission ended, exit code {code}")
     sys.exit(code)
+
+
+def _exit_without_master(code: int) -> None:
+    """Shut rospy down and exit, not waiting long: unregistering from a master that is gone can
+    hang on a cut network (rospy's XML-RPC calls have no timeout)."""
+    done = threading.Event()
+
+    def shut() -> None:
+        rospy.signal_shutdown("ROS master lost")
+        done.set()
+
+    threading.Thread(target=shut, daemon=True).start()
+    done.wait(3.0)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import threading
 
 import pytest
 
@@ -10,7 +11,13 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from nav_msgs.msg import OccupancyGrid  # noqa: E402
 
 from nimblenav.mission import GoalSpec  # noqa: E402
-from nimblenav.ros.goal_dispatcher import goal_message, map_check_from_msg, path_length  # noqa: E402
+from nimblenav.ros.goal_dispatcher import (  # noqa: E402
+    MasterWatch,
+    goal_message,
+    map_check_from_msg,
+    map_problem,
+    path_length,
+)
 
 
 def test_goal_message_frame_position_and_unit_quaternion():
@@ -45,3 +52,51 @@ def test_map_check_from_occupancy_grid_message():
     assert loose(0.75, 0.25) is None and "obstacle" in strict(0.75, 0.25)
     assert strict(0.75, 0.75) is None
     assert "off the map" in loose(1.1, 0.5) and "off the map" in loose(-1.1, 0.5)
+
+
+def _grid(width=4, height=2, resolution=0.5, cells=None):
+    msg = OccupancyGrid()
+    msg.info.resolution, msg.info.width, msg.info.height = resolution, width, height
+    msg.info.origin.orientation.w = 1.0
+    msg.data = [0] * (width * height) if cells is None else cells
+    return msg
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"cells": [0] * 7}, "7 cells of data for 4 x 2"),
+    ({"width": 0, "cells": []}, "empty grid"),
+    ({"resolution": 0.0}, "resolution 0.0"),
+    ({"resolution": float("nan")}, "resolution nan"),
+    ({"resolution": -1.0}, "not a positive"),
+])
+def test_map_problem_names_what_is_malformed(change, words):
+    assert words in map_problem(_grid(**change))
+
+
+def test_map_problem_catches_a_nan_origin_and_passes_a_good_grid():
+    assert map_problem(_grid()) is None
+    for field in ("x", "y"):
+        bad = _grid()
+        setattr(bad.info.origin.position, field, float("nan"))
+        assert "origin" in map_problem(bad)
+    bad = _grid()
+    bad.info.origin.orientation.w = float("inf")
+    assert "orientation" in map_problem(bad)
+
+
+def test_master_watch_answers_and_goes_silent_when_the_master_is_gone():
+    from xmlrpc.server import SimpleXMLRPCServer
+
+    server = SimpleXMLRPCServer(("127.0.0.1", 0), logRequests=False)
+    server.register_function(lambda caller: [1, "", 4242], "getPid")
+    port = server.server_address[1]
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    watch = MasterWatch(f"http://127.0.0.1:{port}/", "/test", timeout_s=1.0)
+    watch.last_ok -= 100.0
+    assert watch.poll() and watch.silent_s() < 1.0
+    server.shutdown()
+    server.server_close()
+    watch.last_ok -= 100.0
+    assert not watch.poll()
+    assert watch.silent_s() >= 100.0 and watch.last_error
