@@ -10,7 +10,15 @@ Interface (``~`` = ``<ns>/<node name>/``), as move_base.cpp with navfn and Traje
 * pub ``cmd_vel``, ``~current_goal``, ``~NavfnROS/plan``, ``~TrajectoryPlannerROS/global_plan`` and
   ``local_plan``, ``~global_costmap/costmap``, ``~local_costmap/costmap``, ``~*/footprint``,
   ``move_base/recovery_status``;
-* srv ``~make_plan`` and ``~NavfnROS/make_plan`` (nav_msgs/GetPlan), ``~clear_costmaps`` (std_srvs/Empty).
+* srv ``~make_plan`` and ``~NavfnROS/make_plan`` (nav_msgs/GetPlan), ``~clear_costmaps`` (std_srvs/Empty);
+* pub ``~rejected_goals`` (std_msgs/UInt32, latched): how many goals were refused on arrival (below).
+
+Goals are screened as they arrive, before the SimpleActionServer may let them preempt the current
+goal: an invalid quaternion (the real node's check and text), a non-finite position, a frame that
+tf cannot transform into the global frame, or a stamp (header or goal_id) in the future end ABORTED
+at once with a text naming the problem, and the goal being driven carries on. The real move_base
+lets such a goal preempt the current one first; a flood of bad goals then stops the robot. Goals
+off the map are accepted and fail as the real ones do ("Failed to find a valid plan...").
 
 Parameters are read from the private namespace by their real names (nimblenav.nav.params); the
 algorithms live in nimblenav.nav; this module only moves messages.
@@ -33,6 +41,7 @@ from move_base_msgs.msg import MoveBaseAction, MoveBaseActionGoal, MoveBaseFeedb
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from nav_msgs.srv import GetPlan, GetPlanResponse
 from sensor_msgs.msg import LaserScan
+from std_msgs.msg import UInt32
 from std_srvs.srv import Empty, EmptyResponse
 
 from nimblenav import compiled
@@ -52,6 +61,32 @@ from nimblenav.ros.msg_conv import (
     transform_to_pose2d,
 )
 from nimblenav.ros.robot_tf import listener_for
+
+#: A stamp this far ahead of our clock is "in the future": other machines' clocks may lead a little.
+FUTURE_TOLERANCE_S = 1.0
+
+
+class ScreeningActionServer(actionlib.SimpleActionServer):
+    """A SimpleActionServer that aborts a goal ``screen`` objects to before it can preempt anything.
+
+    ``screen(goal, goal_id_stamp)`` returns ``""`` for a goal to queue as usual, else the abort text. Runs in the
+    goal subscriber's thread, so a flood of bad goals never reaches the execute loop.
+    """
+
+    def __init__(self, name: str, spec: type, execute_cb, screen) -> None:
+        self._screen = screen
+        super().__init__(name, spec, execute_cb=execute_cb, auto_start=False)
+
+    def internal_goal_callback(self, goal) -> None:
+        try:
+            text = self._screen(goal.get_goal(), goal.get_goal_id().stamp)
+        except Exception as err:  # a goal that breaks the checks is itself bad; never die on it
+            text = f"Aborting on goal because it could not be checked: {err}"
+        if not text:
+            super().internal_goal_callback(goal)
+            return
+        goal.set_accepted("screening")  # actionlib aborts only active goals
+        goal.set_aborted(MoveBaseResult(), text)
 
 
 class CostmapROS:
@@ -218,6 +253,9 @@ class MoveBaseNode(ex.Backend):
         self.odom_vel: Optional[Tuple[float, float]] = None
         self.last_cmd = (0.0, 0.0)
         self.server: Optional[actionlib.SimpleActionServer] = None
+        self.rejected: Dict[str, int] = {}
+        self._rejected_lock = threading.Lock()
+        self.rejected_pub = rospy.Publisher("~rejected_goals", UInt32, queue_size=1, latch=True)
         self._subscribe_sensors()
         rospy.Subscriber("odom", Odometry, self._on_odom, queue_size=1)
         rospy.on_shutdown(lambda: self.publish_velocity(0.0, 0.0))
@@ -288,8 +326,8 @@ class MoveBaseNode(ex.Backend):
         rospy.Service("~make_plan", GetPlan, self._make_plan_service)
         rospy.Service("~NavfnROS/make_plan", GetPlan, self._navfn_make_plan_service)
         rospy.Service("~clear_costmaps", Empty, self._clear_costmaps_service)
-        self.server = actionlib.SimpleActionServer("move_base", MoveBaseAction, execute_cb=self._execute,
-                                                   auto_start=False)
+        self.rejected_pub.publish(UInt32(data=0))
+        self.server = ScreeningActionServer("move_base", MoveBaseAction, self._execute, self._screen_goal)
         self.server.start()
         rospy.loginfo("move_base action server ready on %s", rospy.resolve_name("move_base"))
 
@@ -467,6 +505,59 @@ class MoveBaseNode(ex.Backend):
         self.publish_velocity(0.0, 0.0)
 
     # ------------------------------------------------------------------ action
+    def goal_problem(self, target: PoseStamped, goal_id_stamp: rospy.Time) -> Tuple[str, str]:
+        """``(kind, abort text)`` of what makes ``target`` unusable, or ``("", "")`` for a usable goal.
+
+        Kinds: ``invalid_quaternion`` (the real node's text; the log says which check failed),
+        ``non_finite_position``, ``unknown_frame`` (no transform into the global frame) and
+        ``future_stamp`` (a goal_id stamp, or the header stamp of a goal in another frame, more
+        than FUTURE_TOLERANCE_S ahead: its transform does not exist yet, and a future goal_id
+        would make the SimpleActionServer refuse every later goal as older).
+        """
+        q, p = target.pose.orientation, target.pose.position
+        problem = quaternion_problem(q.x, q.y, q.z, q.w)
+        if problem:
+            rospy.logdebug(problem)
+            return "invalid_quaternion", ex.TEXT_INVALID_QUATERNION  # the real text, word for word
+        if not all(math.isfinite(v) for v in (p.x, p.y, p.z)):
+            return ("non_finite_position", "Aborting on goal because it was sent with a non-finite position "
+                    f"({p.x}, {p.y}, {p.z})")
+        now = rospy.Time.now()
+        ahead = (goal_id_stamp - now).to_sec()
+        if ahead > FUTURE_TOLERANCE_S:
+            return "future_stamp", f"Aborting on goal because its goal_id is stamped {ahead:.1f} s in the future"
+        return self._frame_problem(target, now)
+
+    def _frame_problem(self, target: PoseStamped, now: rospy.Time) -> Tuple[str, str]:
+        """goal_problem's frame checks: a transform into the global frame must exist, and not lie ahead."""
+        frame, global_frame = target.header.frame_id, self.p.global_costmap.global_frame
+        if frame == global_frame:
+            return "", ""  # no transform needed: the stamp does not matter, as in the real node
+        try:
+            self.tf_buffer.lookup_transform(global_frame, frame, rospy.Time(0))
+        except tf2_ros.TransformException as err:
+            return ("unknown_frame", f"Aborting on goal because its frame '{frame}' cannot be transformed into "
+                    f"the {global_frame} frame: {err}")
+        ahead = (target.header.stamp - now).to_sec()
+        if not target.header.stamp.is_zero() and ahead > FUTURE_TOLERANCE_S:
+            return ("future_stamp", f"Aborting on goal because it is stamped {ahead:.1f} s in the future in frame "
+                    f"'{frame}': no transform into the {global_frame} frame exists for that time")
+        return "", ""
+
+    def _screen_goal(self, goal, goal_id_stamp: rospy.Time) -> str:
+        """ScreeningActionServer's check: count and log a refused goal; its abort text, or ``""``."""
+        kind, text = self.goal_problem(goal.target_pose, goal_id_stamp)
+        if not kind:
+            return ""
+        with self._rejected_lock:
+            self.rejected[kind] = self.rejected.get(kind, 0) + 1
+            total = sum(self.rejected.values())
+            summary = ", ".join(f"{k} {n}" for k, n in sorted(self.rejected.items()))
+        self.rejected_pub.publish(UInt32(data=total))
+        rospy.logwarn_throttle(2.0, f"move_base: {text}")
+        rospy.loginfo_throttle(5.0, f"move_base: {total} bad goals rejected so far ({summary})")
+        return text
+
     def _accept(self, target: PoseStamped) -> bool:
         """Take a goal; False (after aborting it) when its quaternion is invalid."""
         q = target.pose.orientation
