@@ -15,9 +15,11 @@
        which costmap_2d converts into an obstacle layer; with a plugins list it would be
        obstacle_layer/scan. -->
   <arg name="scan_source" default="scan"/>
+  <arg name="respawn_move_base" default="false"
+       doc="true: roslaunch starts move_base_node again when it dies (a robot's watchdog; the dispatcher's respawn fault test)"/>
 
   <node pkg="$(eval 'move_base' if nav == 'ros' else 'nimblenav')" type="move_base" name="move_base_node"
-        machine="$(arg machine)" respawn="false">
+        machine="$(arg machine)" respawn="$(arg respawn_move_base)">
     <rosparam file="$(arg config_dir)/move_base_params.yaml" command="load"/>
     <rosparam file="$(arg config_dir)/costmap_common_params.yaml" command="load" ns="global_costmap"/>
     <rosparam file="$(arg config_dir)/costmap_common_params.yaml" command="load" ns="local_costmap"/>

@@ -15,6 +15,7 @@
   <arg name="urdf" default="$(find nimblenav)/urdf/turtlebot3_burger.urdf.xacro"/>
   <arg name="xacro" default="xacro" doc="xacro executable (PyPI xacro, or Noetic's)"/>
   <arg name="config_dir" default="$(find nimblenav)/config"/>
+  <arg name="respawn_move_base" default="false" doc="true: move_base_node is respawned when it dies"/>
   <arg name="state_publish_frequency" default="10.0"
        doc="robot_state_publisher publish_frequency, Hz: its wheel transforms on /tf (TurtleBot3 uses 50)"/>
   <!-- stage_ros publishes base_footprint -> base_link itself and names its laser base_scan, frame
@@ -59,6 +60,7 @@
       <arg name="config_dir" value="$(arg config_dir)"/>
       <arg name="scan_topic" value="$(arg scan_topic)"/>
       <arg name="scan_frame" value="$(arg scan_frame)"/>
+      <arg name="respawn_move_base" value="$(arg respawn_move_base)"/>
     </include>
   </group>
 </launch>
