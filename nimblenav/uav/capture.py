@@ -12,6 +12,12 @@ the height above ground and ``f_px`` the focal length in pixels (K[0][0]); from 
 GSD instead of the paper's robot-ROI method. ``H`` is taken, best first, from a fresh downward
 rangefinder, the CAMERA_FEEDBACK altitude above home at the shot, or the telemetry's altitude above
 home (flat ground at home's elevation assumed).
+
+A link lost during a capture (no heartbeat for the link's timeout, or a reconnect meanwhile) does
+not fail the capture at once: it waits up to ``link_wait_s`` for the vehicle's heartbeat and then
+takes the whole capture again, once (a shot whose report was lost cannot be trusted). Otherwise it
+fails with a :class:`CaptureError` that starts "UAV link lost during capture". Either way nothing
+half done is returned: a :class:`Capture` is only built from one complete attempt.
 """
 from __future__ import annotations
 
@@ -40,6 +46,10 @@ _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".p
 
 class CaptureError(LinkError):
     """A capture could not be completed; the message says which step failed."""
+
+
+class LinkLostError(CaptureError):
+    """Internal to :meth:`Capturer.capture`: an attempt failed because the link did (cause attached)."""
 
 
 def focal_px_from_sensor(focal_mm: float, sensor_width_mm: float, image_width_px: int) -> float:
@@ -133,6 +143,7 @@ class Capture:
         focal_px: focal length in pixels at this frame's width.
         gsd_m_per_px: ``altitude_m / focal_px``.
         stamp: host time (``time.time()``) of the trigger.
+        attempts: 2 when the link was lost during the first attempt and the capture was taken again.
     """
 
     image: np.ndarray
@@ -143,6 +154,7 @@ class Capture:
     focal_px: float
     gsd_m_per_px: float
     stamp: float
+    attempts: int = 1
 
     @property
     def footprint_m(self) -> Tuple[float, float]:
@@ -231,6 +243,8 @@ class Capturer:
         feedback_timeout_s: wait for the vehicle's camera report after the ACK.
         require_feedback: fail when the report does not come (else warn and use the telemetry).
         rangefinder_max_age_s: a rangefinder reading older than this is not used for the altitude.
+        link_wait_s: how long a capture whose link was lost waits for the vehicle to come back before
+            it is taken again (once); 0 fails it at once.
     """
 
     def __init__(
@@ -243,7 +257,10 @@ class Capturer:
         feedback_timeout_s: float = 3.0,
         require_feedback: bool = True,
         rangefinder_max_age_s: float = 1.0,
+        link_wait_s: float = 10.0,
     ) -> None:
+        if link_wait_s < 0:
+            raise ValueError(f"link_wait_s must be >= 0, got {link_wait_s}")
         if trigger not in TRIGGERS:
             raise ValueError(f"unknown camera trigger {trigger!r}; use one of {', '.join(TRIGGERS)}")
         self.link = link
@@ -254,25 +271,86 @@ class Capturer:
         self.feedback_timeout_s = feedback_timeout_s
         self.require_feedback = require_feedback
         self.rangefinder_max_age_s = rangefinder_max_age_s
+        self.link_wait_s = link_wait_s
         self._sequence = 0
         self._lock = threading.Lock()
 
     def capture(self) -> Capture:
         """Trigger, read the camera report, take the frame, and compute the GSD (one at a time).
 
+        If the link is lost during the trigger's exchange, waits up to ``link_wait_s`` for the vehicle
+        and takes the capture again, once (``Capture.attempts == 2``).
+
         Raises:
-            CaptureError: no report, no frame, or no usable altitude (on the ground: GSD undefined).
-            commands.CommandRejectedError / commands.CommandTimeoutError: the trigger was refused or unanswered.
+            CaptureError: no report, no frame, or no usable altitude (on the ground: GSD undefined); or
+                "UAV link lost during capture; ..." when the link did not come back in time or the
+                second attempt failed too.
+            commands.CommandRejectedError / commands.CommandTimeoutError: the trigger was refused, or
+                unanswered on a link that stayed up.
         """
         with self._lock:
-            stamp = time.time()
-            snapshot = self.link.telemetry()
+            losses = self.link.stats.link_losses
+            try:
+                return self._capture_once(1)
+            except LinkLostError as lost:
+                first = lost.__cause__
+            if not self.link_wait_s > 0:
+                raise CaptureError(f"UAV link lost during capture; not retried (link_wait_s is 0): {first}")
+            waited = time.monotonic()
+            if not self._wait_for_link(self.link_wait_s):
+                raise CaptureError(
+                    f"UAV link lost during capture; the vehicle was not back within {self.link_wait_s:g} s, "
+                    f"nothing captured (first attempt: {first})")
+            logger.warning("UAV link lost during capture (%s); back after %.1f s (%d loss(es)): capturing again",
+                           first, time.monotonic() - waited, self.link.stats.link_losses - losses)
+            try:
+                return self._capture_once(2)
+            except LinkLostError as lost:
+                raise CaptureError(f"UAV link lost during capture, twice; nothing captured: {lost.__cause__}"
+                                   ) from lost.__cause__
+            except LinkError as exc:
+                raise CaptureError(f"UAV link lost during capture; the second attempt, after it came back, "
+                                   f"failed: {exc}") from exc
+
+    def _capture_once(self, attempt: int) -> Capture:
+        """One complete attempt; LinkLostError when the trigger's exchange failed because the link did."""
+        stamp = time.time()
+        snapshot = self.link.telemetry()
+        losses = self.link.stats.link_losses
+        try:
             feedback = self._trigger()
-            frame = _check_frame(self.source())
-            altitude, source = self._altitude(snapshot, feedback, stamp)
-            focal_px = self.camera.focal_px_for_width(frame.shape[1])
-            return Capture(frame, snapshot, feedback, altitude, source, focal_px,
-                           ground_sample_distance(altitude, focal_px), stamp)
+        except commands.CommandRejectedError:
+            raise  # the vehicle answered: the link is fine
+        except LinkError as exc:
+            if self._link_lost_since(losses):
+                raise LinkLostError(str(exc)) from exc
+            raise
+        frame = _check_frame(self.source())
+        altitude, source = self._altitude(snapshot, feedback, stamp)
+        focal_px = self.camera.focal_px_for_width(frame.shape[1])
+        return Capture(frame, snapshot, feedback, altitude, source, focal_px,
+                       ground_sample_distance(altitude, focal_px), stamp, attempt)
+
+    def _link_lost_since(self, losses: int) -> bool:
+        """Whether the link went down since ``losses`` was read, or is silent now.
+
+        An unanswered trigger on a silent link usually fails before the link is declared down
+        (ACK wait < link timeout), so silence is settled by waiting one link timeout for a
+        heartbeat: none means lost; one, with no loss counted, means the vehicle itself failed.
+        """
+        if self.link.stats.link_losses != losses or not self.link.link_up:
+            return True
+        heard = self.link.wait_message("HEARTBEAT", timeout_s=self.link.link_timeout_s)
+        return heard is None or self.link.stats.link_losses != losses
+
+    def _wait_for_link(self, timeout_s: float) -> bool:
+        """Wait for the link to be up with a fresh vehicle heartbeat; False after ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            heard = self.link.wait_message("HEARTBEAT", timeout_s=deadline - time.monotonic())
+            if heard is not None and self.link.link_up:
+                return True
+        return False
 
     def capture_when_hovering(
         self, altitude_m: float, tolerance_m: float = 0.5, steady_s: float = 1.0, timeout_s: float = 60.0

@@ -13,7 +13,9 @@ MAVLink conversation closely enough for the ground-station code to be exercised 
 - CAMERA_FEEDBACK after DO_DIGICAM_CONTROL and CAMERA_IMAGE_CAPTURED after IMAGE_START_CAPTURE;
 - simple kinematics: climbs, descends and flies straight towards its target at fixed speeds;
 - optional MAVLink 2 signing of everything it sends (and rejection of unsigned commands);
-- :meth:`FakeVehicle.silence` / :meth:`FakeVehicle.resume` to imitate a lost radio link.
+- :meth:`FakeVehicle.silence` / :meth:`FakeVehicle.resume` to imitate a lost radio link, and
+  ``silence_after_ack`` to lose it in the middle of an exchange (after a command's ACK, before the
+  report that follows it).
 
 Run one for a demo: ``python -m nimblenav.uav.fake_vehicle udpout:127.0.0.1:14550``.
 """
@@ -26,7 +28,7 @@ import math
 import socket
 import threading
 import time
-from typing import Any, Callable, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Set, Tuple
 
 from nimblenav.net import free_port as _free_port
 from nimblenav.uav import telemetry as tm
@@ -79,6 +81,9 @@ class FakeVehicle:
         self.config = dataclasses.replace(config or FakeVehicleConfig(), **overrides)
         #: COMMAND id -> MAV_RESULT to answer instead of the normal handling (failure injection).
         self.forced_results: Dict[int, int] = {}
+        #: COMMAND ids after whose ACK the vehicle falls silent (the report that follows is lost), as a
+        #: radio link that drops mid-exchange; :meth:`resume` ends it. Each id works once.
+        self.silence_after_ack: Set[int] = set()
         #: Every COMMAND_LONG / COMMAND_INT id received, in order.
         self.received_commands: List[int] = []
         #: message id -> interval in seconds (<= 0: off), as asked by the ground station.
@@ -249,6 +254,10 @@ class FakeVehicle:
             with self._lock:
                 result, after = self._command(msg)
             self._ack(msg, msg.command, result)
+            if msg.command in self.silence_after_ack:
+                self.silence_after_ack.discard(msg.command)
+                self._silent.set()
+                return
             if after is not None:
                 after()
         elif mtype == "REQUEST_DATA_STREAM":
