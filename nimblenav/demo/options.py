@@ -60,6 +60,7 @@ class DemoOptions:
     goal_timeout: float = 0.0  # 0: per goal, from its distance (goal_timeouts)
     startup_timeout: float = 90.0
     uav: bool = False  # fly the fake vehicle and its simulated camera: the map comes from its captures
+    hosts: int = 0  # each robot's nodes on a network-namespace host of its own (nimblenav.hosts)
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``run_demo`` argument parser (exposed for tests and ``--help``)."""
@@ -96,7 +97,12 @@ def build_parser() -> argparse.ArgumentParser:
                      help="controlled blurs' sigma: opencv (8.6, what the paper's code ran) or paper (7.8, "
                           "its printed formula)")
     fleet = p.add_argument_group("robots and mission")
-    fleet.add_argument("--robots", type=int, default=2, help="number of TurtleBots (turtle_0 ...)")
+    fleet.add_argument("--robots", type=int, default=None, help="number of TurtleBots (turtle_0 ...; default 2, "
+                       "or --hosts' N)")
+    fleet.add_argument("--hosts", type=int, default=0, metavar="N",
+                       help="run each robot's nodes on a host of its own: N network namespaces with an sshd each, "
+                            "joined to a base station (master, map, simulator, dispatcher) and started through "
+                            "roslaunch's <machine>, as on real robots; N robots; needs root; 0 = one host")
     fleet.add_argument("--goals-per-robot", type=int, default=2, help="goals each robot is sent")
     fleet.add_argument("--plan-seed", type=int, default=0, help="seed of the start/goal placement")
     fleet.add_argument("--nav", choices=("auto", "ros", "lite"), default="auto",
@@ -120,6 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def options_from_args(args: argparse.Namespace) -> DemoOptions:
     """Validate parsed arguments into :class:`DemoOptions`; raise :class:`DemoError` naming the problem."""
+    if args.hosts:
+        _check_hosts(args)
+    args.robots = args.robots if args.robots is not None else (args.hosts or 2)
     if args.robots < 1:
         raise DemoError(f"--robots must be at least 1, got {args.robots}")
     if args.goals_per_robot < 1:
@@ -147,7 +156,8 @@ def options_from_args(args: argparse.Namespace) -> DemoOptions:
                        goals_per_robot=args.goals_per_robot, plan_seed=args.plan_seed, rviz=args.rviz,
                        nav=args.nav, sim=args.sim, sim_speed=args.sim_speed,
                        out=os.path.abspath(args.out), timeout=args.timeout,
-                       goal_timeout=args.goal_timeout, startup_timeout=args.startup_timeout, uav=args.uav)
+                       goal_timeout=args.goal_timeout, startup_timeout=args.startup_timeout, uav=args.uav,
+                       hosts=args.hosts)
 
 def _check_sources(args: argparse.Namespace) -> None:
     """The picture, the segmentation and its weights exist and go together."""
@@ -159,6 +169,22 @@ def _check_sources(args: argparse.Namespace) -> None:
         raise DemoError(f"--checkpoint {args.checkpoint}: no such file")
     if args.method != "controlled" and (args.map_rule, args.sigma_rule) != ("refined", "opencv"):
         raise DemoError(f"--map-rule and --sigma-rule choose the controlled pipeline's map, not --method {args.method}")
+
+
+def _check_hosts(args: argparse.Namespace) -> None:
+    """``--hosts N``: one host per robot, made here (root), and the stand-ins' or real nodes on them."""
+    from nimblenav.hosts import can_make_namespaces
+
+    if args.hosts < 0:
+        raise DemoError(f"--hosts must be 0 (one host) or the number of robot hosts, got {args.hosts}")
+    if args.robots is not None and args.robots != args.hosts:
+        raise DemoError(f"--hosts {args.hosts} puts one robot on each host: leave out --robots or give "
+                        f"--robots {args.hosts}")
+    if args.uav or args.rviz:
+        raise DemoError("--hosts is not tried with --uav or --rviz yet: run those on one host")
+    why = can_make_namespaces()
+    if why:
+        raise DemoError(f"--hosts: {why}")
 
 
 def _check_uav(args: argparse.Namespace) -> None:

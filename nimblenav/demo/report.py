@@ -190,7 +190,8 @@ def summarise(opts: DemoOptions, image_info: Mapping[str, Any], map_info: Mappin
         "map": dict(map_info),
         "nav": nav,
         "sim": opts.sim,
-        "stack": stack_label(nav, opts.sim),
+        "stack": stack_label(nav, opts.sim) + (f", each robot on its own host ({opts.hosts} namespace hosts "
+                                               "+ base station)" if opts.hosts else ""),
         "robots": robots,
         "dispatcher_exit_code": dispatcher_code,
         "mission": mission_summary.to_dict() if mission_summary is not None else None,

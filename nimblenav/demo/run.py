@@ -131,7 +131,9 @@ class StackRun:
         self.opts, self.prepared, self.timings = opts, prepared, timings
         self.logs = os.path.join(opts.out, "logs")
         self.port = free_port()
-        self.env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{self.port}", ROS_LOG_DIR=self.logs)
+        # on a base station (--hosts) the master is reached at the base's address, from every host
+        host = os.environ.get("ROS_IP") or "127.0.0.1"
+        self.env = dict(os.environ, ROS_MASTER_URI=f"http://{host}:{self.port}", ROS_LOG_DIR=self.logs)
         # the demo's own node talks to the same master as its children
         os.environ.update(ROS_MASTER_URI=self.env["ROS_MASTER_URI"], ROS_LOG_DIR=self.logs)
         self.fleet: Optional[ExpandedFleet] = None
@@ -147,6 +149,8 @@ class StackRun:
         self.updated = False  # --uav: the second capture was taken
         self.first_map: Optional[OccupancyMap] = None  # --uav: the map made of the first capture
         self.obstacle_xy: Optional[Tuple[float, float]] = None  # --uav: where the new obstacle went
+        self.hosts: Any = None  # --hosts: the nimblenav.hosts.HostCluster the robots' nodes run on
+        self.placement: Dict[str, Dict[str, Any]] = {}  # --hosts: where each robot node was found
 
     @property
     def summary_path(self) -> str:
@@ -156,7 +160,7 @@ class StackRun:
         """Step 4: expand the fleet, write demo.launch, start the master and roslaunch."""
         opts, prepared = self.opts, self.prepared
         live = opts.uav  # the map comes from the drone's captures: no map file, no map server
-        self.fleet = write_fleet(os.path.join(opts.out, "launch", FLEET_LAUNCH), [p.robot for p in prepared.plans],
+        self.fleet = write_fleet(os.path.join(opts.out, "launch", FLEET_LAUNCH), self._robots(),
                                  None if live else prepared.occ,
                                  "" if live or prepared.generated is None else prepared.generated.yaml_path or "",
                                  opts.nav, opts.sim, opts.rviz)
@@ -181,6 +185,46 @@ class StackRun:
         self.recorder = demo_observer.Recorder([p.name for p in prepared.plans])
         if live:
             self.flight = demo_observer.Flight(prepared.plans, self.recorder)
+
+    def _robots(self) -> List[Any]:
+        """The plan's robots; with --hosts each with the ``<machine>`` of its own host."""
+        robots = [p.robot for p in self.prepared.plans]
+        if self.hosts is None:
+            return robots
+        import rospkg
+
+        from nimblenav.fleet.robot import Machine
+
+        env_loader = os.path.join(rospkg.RosPack().get_path("nimblenav"), "launch", "env_loader.sh")
+        return [dataclasses.replace(r, machine=Machine(**self.hosts.machine(i, env_loader)))
+                for i, r in enumerate(robots)]
+
+    def check_placement(self) -> None:
+        """--hosts: each robot's nodes found (from /proc) on its own host, the rest on the base station."""
+        from nimblenav.hosts.fleet import ROBOT_NODES
+
+        names = [f"/{p.name}/{n}" for p in self.prepared.plans for n in ROBOT_NODES] + ["/map_server", "/simulator"]
+
+        def found() -> bool:  # move_base registers once its kernels are warm
+            self.placement = self.hosts.placement(self.env["ROS_MASTER_URI"], names)
+            return all(entry["pid"] for entry in self.placement.values())
+
+        assert self.launch is not None
+        wait_until(found, self.opts.startup_timeout, self.launch.dead, period=0.5)
+        wrong = []
+        for i, plan in enumerate(self.prepared.plans):
+            for node in ROBOT_NODES:
+                entry = self.placement[f"/{plan.name}/{node}"]
+                if entry["host"] != self.hosts.robots[i].name:
+                    wrong.append(f"/{plan.name}/{node} on {entry['host'] or 'no host found'}")
+        for node in ("/map_server", "/simulator"):
+            if self.placement[node]["host"] != "base":
+                wrong.append(f"{node} on {self.placement[node]['host'] or 'no host found'}")
+        if wrong:
+            raise StackError("nodes are not on their hosts: " + ", ".join(wrong))
+        LOG.info("   hosts: %s", ", ".join(f"{p.name}'s nodes on {self.hosts.robots[i].name} "
+                                          f"({self.hosts.robots[i].address})"
+                                          for i, p in enumerate(self.prepared.plans)))
 
     def _uav_args(self) -> Dict[str, str]:
         """uav.launch's args for the fake drone and its simulated camera over the prepared arena."""
@@ -340,11 +384,13 @@ class StackRun:
 
 
 def run_stack(opts: DemoOptions, prepared: Prepared, timings: Dict[str, float], started: float,
-              flight_plan: Optional[FlightPlan] = None) -> int:
-    """Steps 4-8 (see :class:`StackRun`); with ``flight_plan`` (``--uav``) the drone flies first.
+              flight_plan: Optional[FlightPlan] = None, hosts: Any = None) -> int:
+    """Steps 4-8 (see :class:`StackRun`); with ``flight_plan`` (``--uav``) the drone flies first;
+    with ``hosts`` (``--hosts``, a HostCluster) each robot's nodes run on its own host.
     Returns the exit status."""
     stack = StackRun(opts, prepared, timings)
     stack.flight_plan = flight_plan
+    stack.hosts = hosts
     code, interrupted = EXIT_ERROR, False
     try:
         t0 = time.monotonic()
@@ -353,6 +399,8 @@ def run_stack(opts: DemoOptions, prepared: Prepared, timings: Dict[str, float], 
             step(5, "flight: take-off, hover, capture; the map is made of the picture")
             stack.fly()
         stack.wait_up()
+        if hosts is not None:
+            stack.check_placement()
         timings["stack_up"] = time.monotonic() - t0
         stack.localise()
         t0 = time.monotonic()
@@ -376,6 +424,12 @@ def run_stack(opts: DemoOptions, prepared: Prepared, timings: Dict[str, float], 
                         stack.mission_summary, stack.dispatcher_code, stack.problems, timings, nav)
     if stack.flight is not None:
         summary["uav"] = stack.uav_record(final)
+    if hosts is not None:
+        summary["hosts"] = {"base": {"netns": hosts.base.netns, "address": hosts.base.address},
+                            "robots": {p.name: {"host": hosts.robots[i].name, "netns": hosts.robots[i].netns,
+                                                "address": hosts.robots[i].address}
+                                       for i, p in enumerate(prepared.plans)},
+                            "nodes": stack.placement}
     if code == EXIT_ERROR:  # the stack never reached the mission
         summary["exit_code"] = EXIT_ERROR
     if interrupted:
@@ -435,4 +489,36 @@ def run(argv: Sequence[str]) -> int:
     except DemoError as exc:
         LOG.error("cannot run the demo: %s", exc)
         return EXIT_ERROR
+    if opts.hosts:
+        return run_on_hosts(opts, prepared, started)
     return run_stack(opts, prepared, {"map": prepared.map_seconds}, started, flight_plan)
+
+
+def run_on_hosts(opts: DemoOptions, prepared: Prepared, started: float) -> int:
+    """``--hosts N``: the stack run from a base station, each robot's nodes on a host of its own.
+
+    The hosts (namespaces, links, sshd) are made first and removed last, on success, failure and
+    Ctrl-C alike; in between this process (its node and children) runs on the base station.
+    """
+    from nimblenav.hosts import HostCluster, HostError
+
+    cluster = HostCluster(opts.hosts, os.path.join(opts.out, "hosts"))
+    saved = dict(os.environ)
+    try:
+        LOG.info("   hosts: making a base station and %d robot host(s) (network namespaces, sshd each)", opts.hosts)
+        cluster.up()
+        with cluster.on_base():
+            os.environ.clear()
+            os.environ.update(cluster.base_env(saved))
+            return run_stack(opts, prepared, {"map": prepared.map_seconds}, started, None, cluster)
+    except HostError as exc:
+        LOG.error("cannot make the hosts: %s", exc)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        LOG.error("interrupted while the hosts were made")
+        return EXIT_INTERRUPTED
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+        cluster.down()
+        LOG.info("   hosts: removed (namespaces, links, sshd)")

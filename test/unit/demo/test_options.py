@@ -54,3 +54,22 @@ def test_rules_with_the_unet_are_refused(tmp_path, capsys):
 def test_unet_without_checkpoint_uses_the_shipped_one():
     opts = parse_options(["--method", "unet"])
     assert opts.method == "unet" and opts.checkpoint is None  # the generator resolves the shipped file
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--hosts", "2", "--robots", "3"], "one robot on each host"),
+    (["--hosts", "-1"], "--hosts must be"),
+    (["--hosts", "2", "--rviz"], "not tried with --uav or --rviz"),
+])
+def test_bad_hosts_options_are_refused(argv, needle, capsys):
+    with pytest.raises(SystemExit) as exc:
+        parse_options(argv)
+    assert exc.value.code == 2
+    assert needle in capsys.readouterr().err
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="--hosts needs root")
+def test_hosts_sets_one_robot_per_host():
+    opts = parse_options(["--hosts", "3"])
+    assert opts.hosts == 3 and opts.robots == 3
+    assert parse_options([]).hosts == 0
