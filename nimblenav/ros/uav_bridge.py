@@ -30,6 +30,8 @@ ROS Parameters (private):
     ~focal_mm (float, 3.04), ~sensor_width_mm (float, 3.68): datasheet figures (Pi Camera v2 defaults).
     ~image_width (int, 3280), ~image_height (int, 2464): the resolution focal_px belongs to.
     ~ack_timeout (float, 3.0), ~feedback_timeout (float, 3.0): command ACK and camera report waits.
+    ~capture_link_wait (float, 10.0): a capture whose link is lost midway waits this long for the vehicle,
+        then is taken again once; 0 = refuse it at once ("UAV link lost during capture; ...").
     ~takeoff_altitude (float, 20.0): altitude above home for ~takeoff (m).
     ~auto_capture_altitude (float, 0.0): > 0: capture once, when hovering there (m above ground).
     ~auto_capture_tolerance (float, 0.5), ~auto_capture_steady (float, 2.0): hover definition.
@@ -40,7 +42,8 @@ Publishers (all private):
     ~pose (geometry_msgs/PoseStamped): local position and attitude, ENU / FLU (REP 103), ~local_frame_id.
     ~mode (std_msgs/String), ~armed (std_msgs/Bool): from the heartbeat.
     ~link_up (std_msgs/Bool, latched): vehicle heard within ~link_timeout.
-    ~status (std_msgs/String, latched, 1 Hz): JSON of link state and counters (signing rejections...).
+    ~status (std_msgs/String, latched, 1 Hz): JSON of link state and counters (signing rejections...,
+        captures_retried and captures_refused_link_lost).
     ~image (sensor_msgs/Image, bgr8, latched), ~camera_info (sensor_msgs/CameraInfo, latched, same
         header), ~gsd (std_msgs/Float64, latched, m/px), ~capture_altitude (std_msgs/Float64,
         latched, m), ~capture_fix (sensor_msgs/NavSatFix, latched, same header), ~capture_pose
@@ -101,6 +104,7 @@ class BridgeConfig:
     camera: cap.CameraModel
     ack_timeout: float
     feedback_timeout: float
+    capture_link_wait: float
     takeoff_altitude: float
     auto_capture_altitude: float
     auto_capture_tolerance: float
@@ -111,6 +115,8 @@ class BridgeConfig:
                      "ack_timeout", "feedback_timeout", "takeoff_altitude"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"~{name} must be positive, got {getattr(self, name)}")
+        if self.capture_link_wait < 0:
+            raise ValueError(f"~capture_link_wait must be >= 0, got {self.capture_link_wait}")
         if self.trigger not in cap.TRIGGERS:
             raise ValueError(f"~trigger must be one of {', '.join(cap.TRIGGERS)}, got {self.trigger!r}")
 
@@ -149,6 +155,7 @@ def load_config() -> BridgeConfig:
         camera=camera,
         ack_timeout=float(p("~ack_timeout", 3.0)),
         feedback_timeout=float(p("~feedback_timeout", 3.0)),
+        capture_link_wait=float(p("~capture_link_wait", 10.0)),
         takeoff_altitude=float(p("~takeoff_altitude", 20.0)),
         auto_capture_altitude=float(p("~auto_capture_altitude", 0.0)),
         auto_capture_tolerance=float(p("~auto_capture_tolerance", 0.5)),
@@ -237,8 +244,10 @@ class UavBridgeNode:
         self.capturer = cap.Capturer(
             self.link, self._frame_source(), config.camera, trigger=config.trigger,
             ack_timeout_s=config.ack_timeout, feedback_timeout_s=config.feedback_timeout,
-            require_feedback=config.require_feedback,
+            require_feedback=config.require_feedback, link_wait_s=config.capture_link_wait,
         )
+        self.captures_retried = 0
+        self.captures_refused_link_lost = 0
         self._published = {"position": 0.0, "attitude": 0.0, "local": 0.0, "state": 0.0}
         self._opened = False
         self._started = time.monotonic()
@@ -326,7 +335,8 @@ class UavBridgeNode:
                           "signatures: %d); still listening", self.config.connection, self.config.connect_timeout,
                           stats.unsigned_rejected, stats.bad_signature)
         status = {"link_up": self.link.link_up, "connection": self.config.connection,
-                  "target_system": self.link.target_system, **vars(stats)}
+                  "target_system": self.link.target_system, "captures_retried": self.captures_retried,
+                  "captures_refused_link_lost": self.captures_refused_link_lost, **vars(stats)}
         self.status_pub.publish(String(data=json.dumps(status, sort_keys=True)))
 
     def publish_capture(self, shot: cap.Capture) -> None:
@@ -371,10 +381,19 @@ class UavBridgeNode:
 
     def _capture(self) -> str:
         self._require_link()
-        shot = self.capturer.capture()
+        try:
+            shot = self.capturer.capture()
+        except cap.CaptureLinkLostError:
+            self.captures_refused_link_lost += 1
+            raise
+        # only a complete capture is published: a refused one leaves the last capture's topics alone
         self.publish_capture(shot)
         height, width = shot.image.shape[:2]
-        return (f"{width}x{height} image at {shot.altitude_m:.2f} m ({shot.altitude_source}), "
+        retried = ""
+        if shot.attempts > 1:
+            self.captures_retried += 1
+            retried = "retried after the UAV link was lost and came back: "
+        return (f"{retried}{width}x{height} image at {shot.altitude_m:.2f} m ({shot.altitude_source}), "
                 f"gsd {shot.gsd_m_per_px:.5f} m/px, footprint {shot.footprint_m[0]:.1f} x {shot.footprint_m[1]:.1f} m")
 
     def _takeoff(self) -> str:

@@ -48,7 +48,11 @@ class CaptureError(LinkError):
     """A capture could not be completed; the message says which step failed."""
 
 
-class LinkLostError(CaptureError):
+class CaptureLinkLostError(CaptureError):
+    """A capture refused because the link was lost during it; the message starts "UAV link lost during capture"."""
+
+
+class _AttemptLinkLostError(CaptureError):
     """Internal to :meth:`Capturer.capture`: an attempt failed because the link did (cause attached)."""
 
 
@@ -282,9 +286,9 @@ class Capturer:
         and takes the capture again, once (``Capture.attempts == 2``).
 
         Raises:
-            CaptureError: no report, no frame, or no usable altitude (on the ground: GSD undefined); or
-                "UAV link lost during capture; ..." when the link did not come back in time or the
-                second attempt failed too.
+            CaptureError: no report, no frame, or no usable altitude (on the ground: GSD undefined).
+            CaptureLinkLostError: "UAV link lost during capture; ..." when the link did not come back
+                in time or the second attempt failed too.
             commands.CommandRejectedError / commands.CommandTimeoutError: the trigger was refused, or
                 unanswered on a link that stayed up.
         """
@@ -292,28 +296,29 @@ class Capturer:
             losses = self.link.stats.link_losses
             try:
                 return self._capture_once(1)
-            except LinkLostError as lost:
+            except _AttemptLinkLostError as lost:
                 first = lost.__cause__
             if not self.link_wait_s > 0:
-                raise CaptureError(f"UAV link lost during capture; not retried (link_wait_s is 0): {first}")
+                raise CaptureLinkLostError(f"UAV link lost during capture; not retried (link_wait_s is 0): {first}"
+                                           ) from first
             waited = time.monotonic()
             if not self._wait_for_link(self.link_wait_s):
-                raise CaptureError(
+                raise CaptureLinkLostError(
                     f"UAV link lost during capture; the vehicle was not back within {self.link_wait_s:g} s, "
-                    f"nothing captured (first attempt: {first})")
+                    f"nothing captured (first attempt: {first})") from first
             logger.warning("UAV link lost during capture (%s); back after %.1f s (%d loss(es)): capturing again",
                            first, time.monotonic() - waited, self.link.stats.link_losses - losses)
             try:
                 return self._capture_once(2)
-            except LinkLostError as lost:
-                raise CaptureError(f"UAV link lost during capture, twice; nothing captured: {lost.__cause__}"
-                                   ) from lost.__cause__
+            except _AttemptLinkLostError as lost:
+                raise CaptureLinkLostError(
+                    f"UAV link lost during capture, twice; nothing captured: {lost.__cause__}") from lost.__cause__
             except LinkError as exc:
-                raise CaptureError(f"UAV link lost during capture; the second attempt, after it came back, "
-                                   f"failed: {exc}") from exc
+                raise CaptureLinkLostError(
+                    f"UAV link lost during capture; the second attempt, after it came back, failed: {exc}") from exc
 
     def _capture_once(self, attempt: int) -> Capture:
-        """One complete attempt; LinkLostError when the trigger's exchange failed because the link did."""
+        """One complete attempt; _AttemptLinkLostError when the trigger's exchange failed because the link did."""
         stamp = time.time()
         snapshot = self.link.telemetry()
         losses = self.link.stats.link_losses
@@ -323,7 +328,7 @@ class Capturer:
             raise  # the vehicle answered: the link is fine
         except LinkError as exc:
             if self._link_lost_since(losses):
-                raise LinkLostError(str(exc)) from exc
+                raise _AttemptLinkLostError(str(exc)) from exc
             raise
         frame = _check_frame(self.source())
         altitude, source = self._altitude(snapshot, feedback, stamp)
@@ -404,5 +409,6 @@ class Capturer:
         else:
             raise CaptureError("no altitude known at the capture: no position telemetry yet")
         if not altitude > 0:
-            raise CaptureError(f"altitude above ground is {altitude:.2f} m ({source}): GSD is undefined on the ground")
+            raise CaptureError(  # (+ 0.0: no "-0.00 m")
+                f"altitude above ground is {altitude + 0.0:.2f} m ({source}): GSD is undefined on the ground")
         return float(altitude), source

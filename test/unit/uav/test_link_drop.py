@@ -116,7 +116,7 @@ def test_link_not_back_in_time_capture_refused(flying):
     link, vehicle = flying
     vehicle.silence()
     started = time.monotonic()
-    with pytest.raises(cap.CaptureError, match=r"^UAV link lost during capture; the vehicle was not back "
+    with pytest.raises(cap.CaptureLinkLostError, match=r"^UAV link lost during capture; the vehicle was not back "
                                                r"within 1.5 s, nothing captured \(first attempt: no COMMAND_ACK"):
         capturer(link, link_wait_s=1.5).capture()
     took = time.monotonic() - started
@@ -129,7 +129,7 @@ def test_link_not_back_in_time_capture_refused(flying):
 def test_no_wait_refuses_at_once(flying):
     link, vehicle = flying
     vehicle.silence_after_ack.add(DIGICAM)
-    with pytest.raises(cap.CaptureError, match=r"^UAV link lost during capture; not retried .*CAMERA_FEEDBACK"):
+    with pytest.raises(cap.CaptureLinkLostError, match=r"^UAV link lost during capture; not retried .*CAMERA_FEEDBACK"):
         capturer(link, link_wait_s=0.0).capture()
     vehicle.resume()
 
