@@ -43,7 +43,8 @@ ROS Parameters:
         has sent fresh status (each message less than 1 s after the previous) for this long.
     ~state_file (str, ""): save the mission's progress there (JSON, atomically) and resume from
         it at start; a file of another mission or a corrupt one is refused (exit code 2).
-    ~master_lost_s (float, 5.0): exit (code 3) when the ROS master has not answered for this long.
+    ~master_lost_s (float, 5.0): exit (code 3) when the ROS master has not answered for this long
+        (polled every second, wall clock); 0 = never.
     ~map_topic (str, "/map"), ~map_wait_s (float, 10.0), ~check_map (bool, true): refuse goals
         off the map; ~refuse_occupied (bool, false): also refuse goals in occupied cells.
         With ~check_map the topic stays subscribed: a new map (a new capture from map_generator)
@@ -233,7 +234,8 @@ def server_ready(client: actionlib.SimpleActionClient) -> bool:
     status = ac.last_status_msg
     if not status:
         return False
-    server_id = status._connection_header.get("callerid") if status._connection_header else None
+    header = getattr(status, "_connection_header", None) or {}  # set by rospy on received messages
+    server_id = header.get("callerid")
     if not server_id or not (ac.pub_goal.impl.has_connection(server_id)
                              and ac.pub_cancel.impl.has_connection(server_id)):
         return False
