@@ -6,6 +6,8 @@ exits with code 3 leaving its state file and summary, and once the master, the m
 and the dispatcher are started again with the same mission and state file, the goals already
 reached are not sent again and the mission ends with exit code 0.
 
+A third test covers a move_base that falls silent (as behind a cut network) and rejoins.
+
 The move_base servers are the fake one below (run as a script of this file): each goal it gets
 is appended to a log, so the test counts what each run really received, and it succeeds after
 ``GOAL_S`` seconds.
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -45,21 +48,28 @@ MISSION: Dict[str, Any] = {
 N_GOALS = PER_AGENT * len(AGENTS)
 
 
-def fake_move_base(log_path: str, goal_s: float) -> None:
-    """A move_base action server that logs every goal ("x y" per line) and succeeds it after goal_s."""
+def fake_move_base(log_path: str, goal_s: float, first_goal_s: float) -> None:
+    """A move_base action server that logs every goal ("x y" per line) and succeeds it after
+    ``goal_s`` (its first goal after ``first_goal_s``); a cancelled goal is logged "cancel x y"."""
     import actionlib
     import rospy
     from move_base_msgs.msg import MoveBaseAction
 
     rospy.init_node("move_base_node")
+    count = [0]
+
+    def note(line: str) -> None:
+        with open(log_path, "a", encoding="utf-8") as handle:  # a test log, read by the test
+            handle.write(line + "\n")
 
     def execute(goal: Any) -> None:
         p = goal.target_pose.pose.position
-        with open(log_path, "a", encoding="utf-8") as handle:  # a test log, read after the process ends
-            handle.write(f"{p.x:.3f} {p.y:.3f}\n")
-        end = time.monotonic() + goal_s
+        note(f"{p.x:.3f} {p.y:.3f}")
+        count[0] += 1
+        end = time.monotonic() + (first_goal_s if count[0] == 1 else goal_s)
         while time.monotonic() < end and not rospy.is_shutdown():
             if server.is_preempt_requested():
+                note(f"cancel {p.x:.3f} {p.y:.3f}")
                 server.set_preempted(text="canceled")
                 return
             time.sleep(0.02)
@@ -76,7 +86,7 @@ def received(paths: List[Path]) -> List[Tuple[float, float]]:
     for path in paths:
         if path.exists():
             for line in path.read_text().split("\n"):
-                if line.strip():
+                if line.strip() and not line.startswith("cancel"):
                     x, y = line.split()
                     out.append((float(x), float(y)))
     return out
@@ -97,7 +107,7 @@ class Run:
         self.goal_logs = [tmp / f"goals_{tag}_{agent}.txt" for agent in AGENTS]
         self.servers = [master.spawn(f"fake_move_base_{tag}_{agent}",
                                      [sys.executable, os.path.abspath(__file__), "--fake-move-base", str(log),
-                                      str(GOAL_S), f"__ns:=/{agent}", "__name:=move_base_node"])
+                                      str(GOAL_S), str(GOAL_S), f"__ns:=/{agent}", "__name:=move_base_node"])
                         for agent, log in zip(AGENTS, self.goal_logs)]
         self.summary_path = tmp / f"summary_{tag}.json"
         self.dispatcher = master.spawn(f"goal_dispatcher_{tag}", [
@@ -204,5 +214,62 @@ def test_state_file_of_another_mission_or_corrupt_is_refused(ros_master: Any, tm
         assert state_path.read_text() == before, "a refused state file was overwritten"
 
 
-if __name__ == "__main__" and len(sys.argv) >= 4 and sys.argv[1] == "--fake-move-base":
-    fake_move_base(sys.argv[2], float(sys.argv[3]))
+def test_silent_move_base_is_dropped_then_rejoins_and_its_old_goal_is_cancelled(ros_master: Any,
+                                                                                 tmp_path: Path,
+                                                                                 capsys: pytest.CaptureFixture) -> None:
+    """A robot whose network is cut keeps its TCP connections but falls silent: here its move_base
+    is stopped (SIGSTOP) mid-goal, which looks the same to the dispatcher. It must be dropped after
+    ~server_silent_s, rejoin ~server_back_s after it speaks again (SIGCONT), cancel the goal that
+    move_base still runs from before, and take goals again."""
+    mission = {"name": "silent", "goal_timeout_s": 60.0,
+               "waypoints": {"turtle_0": [{"id": "w0", "x": 1.0, "y": 0.0}, {"id": "w1", "x": 2.0, "y": 0.0}],
+                             "turtle_1": [{"id": f"v{i}", "x": float(i), "y": 5.0} for i in range(8)]}}
+    mission_path = tmp_path / "mission.yaml"
+    mission_path.write_text(yaml.safe_dump(mission))
+    logs = {agent: tmp_path / f"goals_{agent}.txt" for agent in AGENTS}
+    first_goal_s = {"turtle_0": 30.0, "turtle_1": 1.0}  # turtle_0's first goal outlasts its silence
+    servers = {agent: ros_master.spawn(f"fake_move_base_{agent}", [
+        sys.executable, os.path.abspath(__file__), "--fake-move-base", str(logs[agent]), "1.0",
+        str(first_goal_s[agent]), f"__ns:=/{agent}", "__name:=move_base_node"]) for agent in AGENTS}
+    summary_path = tmp_path / "summary.json"
+    dispatcher = ros_master.spawn("goal_dispatcher", [
+        node_executable("goal_dispatcher"), "__name:=goal_dispatcher", f"_mission:={mission_path}",
+        f"_summary_file:={summary_path}", "_check_map:=false", "_make_plan_service:=''",
+        f"_agents:={','.join(AGENTS)}", "_server_silent_s:=2.0", "_server_back_s:=1.0", "_rate_hz:=20.0"])
+    stopped = servers["turtle_0"].proc.pid
+    deadline = time.monotonic() + 30.0
+    while not received([logs["turtle_0"]]):
+        assert dispatcher.proc.poll() is None and time.monotonic() < deadline, "turtle_0 never got a goal"
+        time.sleep(0.1)
+    os.kill(stopped, signal.SIGSTOP)
+    try:
+        time.sleep(4.0)  # silent for 4 s: dropped after 2
+    finally:
+        os.kill(stopped, signal.SIGCONT)
+    resumed_at = time.monotonic()
+    try:
+        code = dispatcher.proc.wait(40.0)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the dispatcher did not end the mission")
+    log = Path(dispatcher.log_path).read_text(errors="replace")
+    assert code == 0, log[-4000:]
+    assert "turtle_0: move_base server /turtle_0/move_base silent for" in log, log[-4000:]
+    assert "turtle_0: move_base server /turtle_0/move_base is back after" in log, log[-4000:]
+    summary = read_json(summary_path)
+    assert summary is not None and summary["succeeded"] and summary["dropped_agents"] == []
+    records = {g["goal"]: g for g in summary["goals"]}
+    assert records["w0"]["history"][0]["agent"] == "turtle_0"
+    assert records["w0"]["history"][0]["outcome"] == "AGENT_LOST"
+    lines = logs["turtle_0"].read_text().split("\n")
+    assert "cancel 1.000 0.000" in lines, f"the goal turtle_0 ran before its silence was not cancelled: {lines}"
+    taken = [g for g, r in records.items() if r["history"][-1]["agent"] == "turtle_0"
+             and r["history"][-1]["outcome"] == "SUCCEEDED"]
+    assert taken, f"turtle_0 reached no goal after it rejoined: {records}"
+    with capsys.disabled():
+        print(f"\nfault move_base_silent: dropped after 2 s of silence, rejoined after SIGCONT, old goal "
+              f"cancelled, then reached {', '.join(sorted(taken))}; mission finished "
+              f"{time.monotonic() - resumed_at:.1f} s after it spoke again")
+
+
+if __name__ == "__main__" and len(sys.argv) >= 5 and sys.argv[1] == "--fake-move-base":
+    fake_move_base(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))
