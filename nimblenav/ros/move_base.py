@@ -62,8 +62,10 @@ from nimblenav.ros.msg_conv import (
 )
 from nimblenav.ros.robot_tf import listener_for
 
-#: A stamp this far ahead of our clock is "in the future": other machines' clocks may lead a little.
-FUTURE_TOLERANCE_S = 1.0
+#: A stamp this far ahead of our clock is "in the future". Generous, because a ground station's clock
+#: may lead ours by seconds (NTP not yet settled); what it catches is a wrong clock (wall time under
+#: sim time, another epoch), whose goal_id would make the SimpleActionServer refuse every later goal.
+FUTURE_TOLERANCE_S = 10.0
 
 
 class ScreeningActionServer(actionlib.SimpleActionServer):
