@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import threading
 import time
 import unittest
@@ -70,6 +71,8 @@ class MapRestart(unittest.TestCase):
 
     def test_map_server_restart_while_driving(self) -> None:
         map_yaml = rospy.get_param("~map_yaml")
+        # the launch's copy, in a directory of this run's own: gone with the test
+        self.addCleanup(shutil.rmtree, os.path.dirname(map_yaml), ignore_errors=True)
         room = read_map(map_yaml)
         client = actionlib.SimpleActionClient(NS + "/move_base", MoveBaseAction)
         self.assertTrue(client.wait_for_server(rospy.Duration(60.0)), "move_base did not come up")

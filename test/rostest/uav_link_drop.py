@@ -117,9 +117,9 @@ class UavLinkDrop(unittest.TestCase):
         self.assertEqual([up for _, up in changes][:2], [False, True], changes)
         down_at, up_at = changes[0][0], changes[1][0]
         self._fly_and_capture(before.header.stamp)  # the same bridge flies the restarted vehicle
-        print(f"fault uav_link_drop: vehicle process killed (SIGKILL) as a capture was asked; link lost "
-              f"{up_at - killed:.1f} s (declared down after {down_at - killed:.1f} s), reconnected after "
-              f"{up_at - down_at:.1f} s down, capture taken again and refused in {answered:.1f} s with "
+        print(f"fault uav_link_drop: link lost {up_at - down_at:.1f} s (vehicle process SIGKILLed as a capture "
+              f"was asked, declared down {down_at - killed:.1f} s later), reconnected after {up_at - killed:.1f} s "
+              f"(the respawned vehicle heard), capture taken again and refused in {answered:.1f} s with "
               f"\"{response.message}\"; nothing published, bridge alive, next capture ok")
 
 
