@@ -27,7 +27,7 @@ from nimblenav.hosts.sshd import SSHD, ClientFiles, make_key, prepare_host, wait
 from nimblenav.io_utils import atomic_write_text
 from nimblenav.machine import ros_home
 
-__all__ = ["STATE_FILE", "HostCluster", "tag_for_pid"]
+__all__ = ["STATE_FILE", "HostCluster", "clean", "tag_for_pid", "xmlrpc_call"]
 
 LOG = logging.getLogger("nimblenav.hosts")
 STATE_FILE = "cluster.json"
@@ -43,6 +43,11 @@ def tag_for_pid(pid: int) -> str:
         out = _DIGITS[digit] + out
         if pid == 0:
             return out
+
+
+def xmlrpc_call(uri: str, method: str, *args: Any) -> Any:
+    """``method(*args)`` of the ROS XML-RPC API at ``uri`` (a master's or a node's): ``[code, msg, value]``."""
+    return getattr(xmlrpc.client.ServerProxy(uri), method)(*args)
 
 
 def pid_of_tag(tag: str) -> int:
@@ -152,15 +157,14 @@ class HostCluster:
 
     def placement(self, master_uri: str, nodes: Sequence[str]) -> Dict[str, Dict[str, Any]]:
         """Where each named node runs: its pid (asked of the node over XML-RPC) and its host, from /proc."""
-        master = xmlrpc.client.ServerProxy(master_uri)
         out: Dict[str, Dict[str, Any]] = {}
         for node in nodes:
             entry: Dict[str, Any] = {"pid": None, "host": None, "uri": None}
             try:
-                code, _msg, uri = master.lookupNode("/nimblenav_hosts", node)
+                code, _msg, uri = xmlrpc_call(master_uri, "lookupNode", "/nimblenav_hosts", node)
                 if code == 1:
                     entry["uri"] = uri
-                    code, _msg, pid = xmlrpc.client.ServerProxy(uri).getPid("/nimblenav_hosts")
+                    code, _msg, pid = xmlrpc_call(uri, "getPid", "/nimblenav_hosts")
                     if code == 1:
                         entry.update(pid=int(pid), host=self.host_of_pid(int(pid)))
             except (OSError, xmlrpc.client.Error) as exc:

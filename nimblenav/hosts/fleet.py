@@ -11,13 +11,12 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import xmlrpc.client
 from typing import Any, Dict, List, Optional, Sequence
 
 import yaml
 
 from nimblenav.demo.processes import Child, Launch, StackError, node_executable, tail, wait_until
-from nimblenav.hosts import HostCluster
+from nimblenav.hosts.cluster import HostCluster, xmlrpc_call
 
 __all__ = ["BASE_NODES", "MASTER_PORT", "ROBOT_NODES", "HostFleet", "wait_exit"]
 
@@ -76,14 +75,14 @@ class HostFleet:
                              f"{tail(self.launch.log_path, 40)}")
 
     # ---------------------------------------------------------------- the base's network, from here
-    def master(self) -> xmlrpc.client.ServerProxy:
-        """The master's XML-RPC API (call it inside ``self.cluster.on_base()``)."""
-        return xmlrpc.client.ServerProxy(self.env["ROS_MASTER_URI"])
+    def master(self, method: str, *args: Any) -> Any:
+        """``method(*args)`` of the master's XML-RPC API (call it inside ``self.cluster.on_base()``)."""
+        return xmlrpc_call(self.env["ROS_MASTER_URI"], method, *args)
 
     def master_up(self) -> bool:
         with self.cluster.on_base():
             try:
-                self.master().getPid("/test")
+                self.master("getPid", "/test")
             except OSError:
                 return False
         return True
@@ -91,7 +90,7 @@ class HostFleet:
     def missing(self, nodes: Sequence[str]) -> List[str]:
         """Which of ``nodes`` the master does not know (yet)."""
         with self.cluster.on_base():
-            _code, _msg, state = self.master().getSystemState("/test")
+            _code, _msg, state = self.master("getSystemState", "/test")
         known = {n for group in state for _topic, names in group for n in names}
         return [n for n in nodes if n not in known]
 
