@@ -1,7 +1,11 @@
-"""A free local port, asked of the OS: the one helper for every private ROS master and loopback link."""
+"""A free local port, asked of the OS (every private ROS master and loopback link), and XML-RPC
+with a socket timeout (probes of a master or node that may be gone or behind a cut link)."""
 from __future__ import annotations
 
+import http.client
 import socket
+import xmlrpc.client
+from typing import Any
 
 
 def free_port(kind: int = socket.SOCK_STREAM, host: str = "127.0.0.1") -> int:
@@ -14,3 +18,16 @@ def free_port(kind: int = socket.SOCK_STREAM, host: str = "127.0.0.1") -> int:
     with socket.socket(socket.AF_INET, kind) as sock:
         sock.bind((host, 0))
         return int(sock.getsockname()[1])
+
+
+class TimeoutTransport(xmlrpc.client.Transport):
+    """XML-RPC over HTTP with a socket timeout: a master behind a cut network must not hang the caller."""
+
+    def __init__(self, timeout_s: float) -> None:
+        super().__init__()
+        self.timeout_s = timeout_s
+
+    def make_connection(self, host: Any) -> http.client.HTTPConnection:
+        conn = super().make_connection(host)
+        conn.timeout = self.timeout_s
+        return conn

@@ -26,6 +26,7 @@ from nimblenav.hosts.netns import HostError, NetHost, Network, entered, netns_in
 from nimblenav.hosts.sshd import SSHD, ClientFiles, make_key, prepare_host, wait_for_login
 from nimblenav.io_utils import atomic_write_text
 from nimblenav.machine import ros_home
+from nimblenav.net import TimeoutTransport
 
 __all__ = ["STATE_FILE", "HostCluster", "clean", "tag_for_pid", "xmlrpc_call"]
 
@@ -45,9 +46,10 @@ def tag_for_pid(pid: int) -> str:
             return out
 
 
-def xmlrpc_call(uri: str, method: str, *args: Any) -> Any:
-    """``method(*args)`` of the ROS XML-RPC API at ``uri`` (a master's or a node's): ``[code, msg, value]``."""
-    return getattr(xmlrpc.client.ServerProxy(uri), method)(*args)
+def xmlrpc_call(uri: str, method: str, *args: Any, timeout_s: float = 5.0) -> Any:
+    """``method(*args)`` of the ROS XML-RPC API at ``uri`` (a master's or a node's): ``[code, msg, value]``.
+    A node behind a cut link raises OSError after ``timeout_s`` instead of hanging."""
+    return getattr(xmlrpc.client.ServerProxy(uri, transport=TimeoutTransport(timeout_s)), method)(*args)
 
 
 def pid_of_tag(tag: str) -> int:

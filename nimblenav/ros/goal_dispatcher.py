@@ -123,6 +123,7 @@ from nimblenav.mission import (
     write_progress,
     write_summary,
 )
+from nimblenav.net import TimeoutTransport
 from nimblenav.ros.msg_conv import grid_from_msg
 
 EXIT_OK, EXIT_FAILED, EXIT_REFUSED, EXIT_MASTER_LOST = 0, 1, 2, 3
@@ -243,19 +244,6 @@ def server_ready(client: actionlib.SimpleActionClient) -> bool:
             and any(c.callerid_pub == server_id for c in ac.feedback_sub.impl.connections))
 
 
-class _TimeoutTransport(xmlrpc.client.Transport):
-    """XML-RPC over HTTP with a socket timeout: a master behind a cut network must not hang the poll."""
-
-    def __init__(self, timeout_s: float) -> None:
-        super().__init__()
-        self.timeout_s = timeout_s
-
-    def make_connection(self, host: Any) -> http.client.HTTPConnection:
-        conn = super().make_connection(host)
-        conn.timeout = self.timeout_s
-        return conn
-
-
 class MasterWatch:
     """Polls the ROS master's getPid every ``period_s`` in a daemon thread; rospy never notices a
     master that is gone (topics keep flowing peer to peer), so the dispatcher asks itself.
@@ -285,7 +273,7 @@ class MasterWatch:
 
     def poll(self) -> bool:
         """Ask the master once; True if it answered."""
-        proxy = xmlrpc.client.ServerProxy(self.uri, transport=_TimeoutTransport(self.timeout_s))
+        proxy = xmlrpc.client.ServerProxy(self.uri, transport=TimeoutTransport(self.timeout_s))
         try:
             code, _msg, _pid = proxy.getPid(self.caller_id)
         except (OSError, xmlrpc.client.Error, http.client.HTTPException, ValueError) as exc:

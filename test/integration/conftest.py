@@ -22,7 +22,7 @@ from typing import Dict, Iterator, List, Optional, Sequence
 import pytest
 
 from nimblenav.demo.processes import Child, wait_until
-from nimblenav.net import free_port
+from nimblenav.net import TimeoutTransport, free_port
 
 
 class RosMaster:
@@ -48,7 +48,7 @@ class RosMaster:
 
     def answers(self, timeout_s: float = 1.0) -> bool:
         """Does a master answer getPid on our port now?"""
-        transport = _TimeoutTransport(timeout_s)
+        transport = TimeoutTransport(timeout_s)
         try:
             code, _, _ = xmlrpc.client.ServerProxy(self.uri, transport=transport).getPid("/integration_test")
         except (OSError, xmlrpc.client.Error, http.client.HTTPException):
@@ -92,19 +92,6 @@ class RosMaster:
         if self.master is not None:
             master, self.master = self.master, None
             master.stop(5.0)
-
-
-class _TimeoutTransport(xmlrpc.client.Transport):
-    """XML-RPC with a socket timeout, so a probe of a master that is gone never hangs."""
-
-    def __init__(self, timeout_s: float) -> None:
-        super().__init__()
-        self.timeout_s = timeout_s
-
-    def make_connection(self, host: object) -> http.client.HTTPConnection:
-        conn = super().make_connection(host)
-        conn.timeout = self.timeout_s
-        return conn
 
 
 @pytest.fixture

@@ -33,6 +33,18 @@ def camera_frame(width: int = 640, height: int = 480) -> Image:
     return image_to_msg(image, Header(stamp=rospy.Time.now()))
 
 
+def stream_camera(stop: threading.Event) -> None:
+    """Publish :func:`camera_frame` on CAMERA at 10 Hz (the companion computer's camera) until ``stop``."""
+    camera = rospy.Publisher(CAMERA, Image, queue_size=1)
+
+    def stream() -> None:
+        while not stop.is_set() and not rospy.is_shutdown():
+            camera.publish(camera_frame())
+            time.sleep(0.1)
+
+    threading.Thread(target=stream, daemon=True).start()
+
+
 class Latest:
     """The latest message of every subscribed topic, with a bounded wait."""
 
@@ -70,14 +82,7 @@ class UavBridgeCheck(unittest.TestCase):
                                ("capture_altitude", Float64)):
             cls.latest.subscribe(name, msg_type)
         cls._stop = threading.Event()
-        camera = rospy.Publisher(CAMERA, Image, queue_size=1)
-
-        def stream() -> None:  # the companion computer's camera, 10 Hz
-            while not cls._stop.is_set() and not rospy.is_shutdown():
-                camera.publish(camera_frame())
-                time.sleep(0.1)
-
-        threading.Thread(target=stream, daemon=True).start()
+        stream_camera(cls._stop)
         for service in ("capture", "takeoff", "land"):
             rospy.wait_for_service(f"{NODE}/{service}", timeout=20.0)
 

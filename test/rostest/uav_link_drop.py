@@ -29,7 +29,7 @@ from std_msgs.msg import Bool, Float64, String
 from std_srvs.srv import Trigger
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from uav_bridge import ALTITUDE, CAMERA, NODE, Latest, camera_frame  # noqa: E402
+from uav_bridge import ALTITUDE, NODE, Latest, stream_camera  # noqa: E402
 
 
 def vehicle_pid() -> int:
@@ -58,14 +58,7 @@ class UavLinkDrop(unittest.TestCase):
         self.link_changes: List[Tuple[float, bool]] = []
         rospy.Subscriber(f"{NODE}/link_up", Bool, lambda m: self.link_changes.append((time.monotonic(), m.data)))
         self._stop = threading.Event()
-        camera = rospy.Publisher(CAMERA, Image, queue_size=1)
-
-        def stream() -> None:  # the companion computer's camera, 10 Hz
-            while not self._stop.is_set() and not rospy.is_shutdown():
-                camera.publish(camera_frame())
-                time.sleep(0.1)
-
-        threading.Thread(target=stream, daemon=True).start()
+        stream_camera(self._stop)
         for service in ("capture", "takeoff"):
             rospy.wait_for_service(f"{NODE}/{service}", timeout=30.0)
 
