@@ -28,6 +28,9 @@ mypy  # files and settings: [tool.mypy] in pyproject.toml
 step "pytest"
 rc=0
 mkdir -p "$ROOT/.ws"
+# every fault test appends its figures here (nimblenav.faults.report_fault); printed at the end
+export NIMBLENAV_FAULT_LOG="$ROOT/.ws/faults.log"
+rm -f "$NIMBLENAV_FAULT_LOG"
 python -m pytest test/unit -ra 2>&1 | tee "$ROOT/.ws/pytest.log" || rc=$?
 if [ "$rc" -ne 0 ]; then
   [ "$rc" -eq 5 ] && echo "pytest collected no tests: that is a failure here"
@@ -44,10 +47,10 @@ fi
 
 step "pytest on the numpy path (NIMBLENAV_NUMBA=0: the planner, controller and costmap without numba)"
 # (the tests that compare the two paths ran above, compiled: -k leaves them out here)
-NIMBLENAV_NUMBA=0 python -m pytest test/unit/nav -q -p no:cacheprovider -k "not compiled"
+NIMBLENAV_NUMBA=0 NIMBLENAV_FAULT_LOG="" python -m pytest test/unit/nav -q -p no:cacheprovider -k "not compiled"
 
 step "pytest under Python 3.8 (ROS-free modules)"
-"$ROOT/check-py38.sh"
+NIMBLENAV_FAULT_LOG="" "$ROOT/check-py38.sh"
 
 step "rostest (catkin_make run_tests)"
 WS="${NIMBLENAV_WS:-$ROOT/.ws}"
@@ -95,6 +98,8 @@ for path in glob.glob(os.path.join(sys.argv[1], "*", "rostest-*.xml")):
 for stack, (files, tests, bad) in sorted(groups.items()):
     print(f"rostest on {stack}: {files} suites ({tests} test nodes), {bad} failed")
 PY
+step "fault figures (README, Reliability)"
+sort "$NIMBLENAV_FAULT_LOG" 2>/dev/null || echo "(no fault test reported figures)"
 unit="$(sed -n 's/^=* \([0-9]*\) passed.*/\1/p' "$ROOT/.ws/pytest.log" | tail -n 1)"
 integration="$(sed -n 's/^=* \([0-9]*\) passed.*/\1/p' "$ROOT/.ws/pytest_integration.log" | tail -n 1)"
 printf '\nAll NimbleNav tests passed: %s unit tests and %s integration tests (pytest), %s rostest results.\n' \

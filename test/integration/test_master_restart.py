@@ -35,6 +35,7 @@ except ImportError as exc:  # pragma: no cover - a machine without ROS
                 allow_module_level=True)
 
 from nimblenav.demo.processes import node_executable  # noqa: E402
+from nimblenav.faults import report_fault
 
 AGENTS = ("turtle_0", "turtle_1")
 PER_AGENT = 5
@@ -187,8 +188,8 @@ def test_master_restart_resumes_without_resending_reached_goals(ros_master: Any,
     assert final["done"] and all(s["state"] == "SUCCEEDED" for s in final["goals"].values())
     assert len(sent_first) >= len(kept)
     with capsys.disabled():
-        print(f"\nfault master_restart: dispatcher exited after {exited_after:.1f} s (code 3), resumed with "
-              f"{len(kept)}/{N_GOALS} goals kept, {len(resent)} re-sent")
+        report_fault(f"fault master_restart: dispatcher exited after {exited_after:.1f} s (code 3), resumed with "
+                     f"{len(kept)}/{N_GOALS} goals kept, {len(resent)} re-sent")
 
 
 def test_state_file_of_another_mission_or_corrupt_is_refused(ros_master: Any, tmp_path: Path) -> None:
@@ -266,9 +267,9 @@ def test_silent_move_base_is_dropped_then_rejoins_and_its_old_goal_is_cancelled(
              and r["history"][-1]["outcome"] == "SUCCEEDED"]
     assert taken, f"turtle_0 reached no goal after it rejoined: {records}"
     with capsys.disabled():
-        print(f"\nfault move_base_silent: dropped after 2 s of silence, rejoined after SIGCONT, old goal "
-              f"cancelled, then reached {', '.join(sorted(taken))}; mission finished "
-              f"{time.monotonic() - resumed_at:.1f} s after it spoke again")
+        report_fault(f"fault move_base_silent: dropped after 2 s of silence, rejoined after SIGCONT, old goal "
+                     f"cancelled, then reached {', '.join(sorted(taken))}; mission finished "
+                     f"{time.monotonic() - resumed_at:.1f} s after it spoke again")
 
 
 if __name__ == "__main__" and len(sys.argv) >= 5 and sys.argv[1] == "--fake-move-base":

@@ -13,6 +13,7 @@ from typing import Iterator, Tuple
 
 import pytest
 
+from nimblenav.faults import report_fault
 from nimblenav.hosts import can_make_namespaces
 from nimblenav.hosts.fleet import BASE_NODES, ROBOT_NODES, HostFleet, wait_exit
 
@@ -109,6 +110,6 @@ def test_network_cut_robot_goal_reassigned_and_robot_rejoins(stack: HostFleet) -
     after = [g["goal"] for g in summary["goals"] for a in g["history"]
              if a["agent"] == "turtle_1" and a["outcome"] == "SUCCEEDED" and a["start"] >= back_sim]
     assert after, "turtle_1 took no goal after it rejoined"
-    print(f"fault network_cut: link down {cut_s:.0f} s; turtle_1 dropped {_log_time(dropped)[0] - t_cut:.1f} s "
-          f"after the cut, goal {lost_goals} reassigned, back {_log_time(back)[0] - t_restore:.1f} s after the "
-          f"restore, then reached {after}; mission {summary['goals_succeeded']}/{len(pool)}")
+    report_fault(f"fault network_cut: link down {cut_s:.0f} s; turtle_1 dropped {_log_time(dropped)[0] - t_cut:.1f} s "
+                 f"after the cut, goal {lost_goals} reassigned, back {_log_time(back)[0] - t_restore:.1f} s after the "
+                 f"restore, then reached {after}; mission {summary['goals_succeeded']}/{len(pool)}")

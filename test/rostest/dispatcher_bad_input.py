@@ -20,6 +20,8 @@ from dispatcher_common import goals_by_id, read_summary, start_dispatcher
 from nav_msgs.msg import OccupancyGrid
 from std_msgs.msg import String
 
+from nimblenav.faults import report_fault
+
 FLOOD = 200
 MISSION = {
     "name": "bad_input", "goal_timeout_s": 30.0,
@@ -96,8 +98,10 @@ class BadInput(unittest.TestCase):
         self.assertNotIn("map_changed", kinds, "a malformed map was taken as a new map")
         self.assertIn("rejected a malformed map", log)
         self.assertLess(log.count("rejected a malformed map"), 10, "the warning is not throttled")
-        print(f"fault bad_input_dispatcher: {rejected} of {FLOOD} malformed maps rejected ({flood_s:.1f} s flood), "
-              f"dispatcher alive, mission {sum(g['result'] == 'SUCCEEDED' for g in goals.values())}/{len(goals)}")
+        report_fault(f"fault bad_input_dispatcher: {rejected} of {FLOOD} malformed maps rejected "
+                     f"({flood_s:.1f} s flood), "
+                     f"dispatcher alive, mission {sum(g['result'] == 'SUCCEEDED' for g in goals.values())}"
+                     f"/{len(goals)}")
 
 
 if __name__ == "__main__":

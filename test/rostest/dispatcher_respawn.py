@@ -21,6 +21,8 @@ from actionlib_msgs.msg import GoalStatusArray
 from dispatcher_common import goals_by_id, read_summary, start_dispatcher
 from std_msgs.msg import String
 
+from nimblenav.faults import report_fault
+
 KILLED = "turtle_0"
 MISSION = {
     "name": "respawn", "goal_timeout_s": 90.0,
@@ -103,9 +105,9 @@ class Respawn(unittest.TestCase):
         after = goals[again["goal"]]["history"]
         self.assertIn((KILLED, "SUCCEEDED"), [(h["agent"], h["outcome"]) for h in after],
                       f"the goal sent to {KILLED} after its return was not reached by it: {after}")
-        print(f"fault move_base_respawn: agent back after {back_t - killed_at:.1f} s, goal {running} resent "
-              f"to {resent['agent']} after {resent_t - killed_at:.1f} s, {KILLED} sent {again['goal']} after its "
-              f"return, mission {len(goals)}/{len(goals)}")
+        report_fault(f"fault move_base_respawn: agent back after {back_t - killed_at:.1f} s, goal {running} resent "
+                     f"to {resent['agent']} after {resent_t - killed_at:.1f} s, {KILLED} sent {again['goal']} "
+                     f"after its return, mission {len(goals)}/{len(goals)}")
 
 
 if __name__ == "__main__":

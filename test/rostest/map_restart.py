@@ -28,6 +28,7 @@ from map_update import cell_value, with_block
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 
+from nimblenav.faults import report_fault
 from nimblenav.mapping.map_files import OCCUPIED, read_map, write_map
 from nimblenav.ros.msg_conv import pose_stamped
 
@@ -123,9 +124,9 @@ class MapRestart(unittest.TestCase):
         self.assertTrue(client.wait_for_result(rospy.Duration(60.0)), "the goal did not finish")
         self.assertEqual(client.get_state(), GoalStatus.SUCCEEDED, client.get_goal_status_text())
         self.assertTrue(os.path.exists(image))
-        print(f"fault map_source_restart: down {back_at - killed:.1f} s, robot kept driving ({moved:.2f} m "
-              f"covered meanwhile), new map taken after {taken_at - killed:.1f} s (costmap shows the new "
-              f"obstacle, plan goes round it), goal reached")
+        report_fault(f"fault map_source_restart: down {back_at - killed:.1f} s, robot kept driving ({moved:.2f} m "
+                     f"covered meanwhile), new map taken after {taken_at - killed:.1f} s (costmap shows the new "
+                     f"obstacle, plan goes round it), goal reached")
 
     @staticmethod
     def _wall_cell(room) -> Tuple[float, float]:

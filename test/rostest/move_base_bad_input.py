@@ -30,6 +30,8 @@ from std_msgs.msg import UInt32
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from move_base_common import STATE_NAMES, ground_truth, make_goal  # noqa: E402
 
+from nimblenav.faults import report_fault
+
 NS = "turtle_0"
 NODE = f"/{NS}/move_base_node"
 VALID = (2.6, 2.6)      # driven to during the flood
@@ -204,11 +206,11 @@ class BadInput(unittest.TestCase):
         self.assertLess(math.hypot(amcl.x - x, amcl.y - y), 0.2, "a malformed initialpose moved the estimate")
         self.assertEqual(node_pid(NODE), pid)
         summary = ", ".join(f"{k} {n}" for k, n in sorted(kinds.items()))
-        print(f"fault bad_goals_move_base: {answered} bad goals rejected in {flood_s:.1f} s "
-              f"({len(handles)} actionlib, {len(raw)} raw topic, {simple_answered} of {simple} simple; "
-              f"{summary}), {FLOOD // 10} malformed initialpose ignored, valid goal kept and reached, "
-              f"{len(OFF_MAP)} off-map goals aborted after recovery, move_base alive (pid {pid}), "
-              f"valid goal reached in {reached_s:.1f} s")
+        report_fault(f"fault bad_goals_move_base: {answered} bad goals rejected in {flood_s:.1f} s "
+                     f"({len(handles)} actionlib, {len(raw)} raw topic, {simple_answered} of {simple} simple; "
+                     f"{summary}), {FLOOD // 10} malformed initialpose ignored, valid goal kept and reached, "
+                     f"{len(OFF_MAP)} off-map goals aborted after recovery, move_base alive (pid {pid}), "
+                     f"valid goal reached in {reached_s:.1f} s")
 
 
 if __name__ == "__main__":

@@ -31,6 +31,8 @@ from std_srvs.srv import Trigger
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from uav_bridge import ALTITUDE, NODE, Latest, stream_camera  # noqa: E402
 
+from nimblenav.faults import report_fault
+
 
 def vehicle_pid() -> int:
     """The fake vehicle node's pid, from its XML-RPC API."""
@@ -110,10 +112,11 @@ class UavLinkDrop(unittest.TestCase):
         self.assertEqual([up for _, up in changes][:2], [False, True], changes)
         down_at, up_at = changes[0][0], changes[1][0]
         self._fly_and_capture(before.header.stamp)  # the same bridge flies the restarted vehicle
-        print(f"fault uav_link_drop: link lost {up_at - down_at:.1f} s (vehicle process SIGKILLed as a capture "
-              f"was asked, declared down {down_at - killed:.1f} s later), reconnected after {up_at - killed:.1f} s "
-              f"(the respawned vehicle heard), capture taken again and refused in {answered:.1f} s with "
-              f"\"{response.message}\"; nothing published, bridge alive, next capture ok")
+        report_fault(f"fault uav_link_drop: link lost {up_at - down_at:.1f} s (vehicle process SIGKILLed as a "
+                     f"capture was asked, declared down {down_at - killed:.1f} s later), reconnected after "
+                     f"{up_at - killed:.1f} s "
+                     f"(the respawned vehicle heard), capture taken again and refused in {answered:.1f} s with "
+                     f"\"{response.message}\"; nothing published, bridge alive, next capture ok")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from typing import Dict, List, Tuple
 import numpy as np
 import pytest
 
+from nimblenav.faults import report_fault
 from nimblenav.uav import capture as cap
 from nimblenav.uav._mav import mavlink
 from nimblenav.uav.fake_vehicle import FakeVehicle
@@ -76,10 +77,10 @@ def test_report_lost_mid_exchange_then_link_back_capture_retried(flying):
     assert took < OUTAGE_S + 3.0
     (_, _), (down_at, _), (up_at, _) = changes
     assert times["silent"] < down_at < times["resumed"] < up_at
-    print(f"fault uav_link_drop: link lost {times['resumed'] - times['silent']:.1f} s right after the "
-          f"trigger's ACK (declared down after {down_at - times['silent']:.1f} s), reconnected "
-          f"{up_at - times['resumed']:.2f} s after the vehicle spoke again, capture retried (ok, attempt 2, "
-          f"gsd {shot.gsd_m_per_px:.4f} m/px, {took:.1f} s in all)")
+    report_fault(f"fault uav_link_drop: link lost {times['resumed'] - times['silent']:.1f} s right after the "
+                 f"trigger's ACK (declared down after {down_at - times['silent']:.1f} s), reconnected "
+                 f"{up_at - times['resumed']:.2f} s after the vehicle spoke again, capture retried (ok, attempt 2, "
+                 f"gsd {shot.gsd_m_per_px:.4f} m/px, {took:.1f} s in all)")
 
 
 def test_vehicle_end_restarted_while_flying_capture_retried(flying, port):
