@@ -73,3 +73,15 @@ def test_demo_on_hosts_interrupted_cleans_up(tmp_path: Path) -> None:
     assert not namespaces_of(proc.pid), "namespaces left behind after Ctrl-C"
     assert not sshd_of(out), "sshd left running after Ctrl-C"
     assert not os.path.exists(out / "hosts" / "cluster.json")
+
+
+def test_demo_on_hosts_failing_start_cleans_up(tmp_path: Path) -> None:
+    """A stack that cannot come up in time (1 s) fails with exit 2, and the hosts go all the same."""
+    out = tmp_path / "demo"
+    proc = subprocess.Popen([*DEMO, "--hosts", "2", "--startup-timeout", "1", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    stdout, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 2, stdout[-4000:]
+    assert "hosts: removed" in stdout
+    assert not namespaces_of(proc.pid), "namespaces left behind after a failed start"
+    assert not sshd_of(out), "sshd left running after a failed start"
