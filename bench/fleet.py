@@ -15,7 +15,8 @@ used by each robot's nodes (move_base + fake_localization, % of one core, from /
 kind apart, and the simulator's), the
 goals reached / aborted and the distance driven (mean speed: with the CPU saturated the
 controller runs late and the robots slow down, which rtf alone does not show). The simulator
-publishes ground truth at ``--ground-truth-rate`` (Stage's 10 Hz by default, as the real
+publishes odometry at Stage's 10 Hz (as ``simulator.launch``) and ground truth at
+``--ground-truth-rate`` (Stage's 10 Hz by default, as the real
 Stage + fake_localization stack; every message becomes one ``map -> odom`` tf that every tf
 listener of every robot receives). ``--idle`` sends no goals: the cost of sensing, costmaps and
 tf alone. ``--rtf 0.5`` halves the CPU each sim second needs: the same fleet with CPU to spare,
@@ -51,6 +52,8 @@ from nimblenav.mapping.map_files import write_map
 # the shipped move_base parameters the robots run with (launch/include/navigation.launch)
 with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "config", "move_base_params.yaml")) as _f:
     CONTROLLER_FREQUENCY = float(yaml.safe_load(_f)["controller_frequency"])
+#: Odometry (and its tf) per robot, Hz: Stage's rate, as launch/include/simulator.launch sets it.
+ODOM_RATE = 10.0
 #: Command-line needles of the nodes whose CPU is reported separately (simulator: the whole fleet's).
 NODE_KINDS = ("move_base", "fake_localization", "simulator")
 
@@ -92,6 +95,7 @@ def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: flo
       publish_static_frames: true
       real_time_factor: {rtf}
       ground_truth_rate: {gt_rate}
+      odom_rate: {ODOM_RATE}
     </rosparam>
   </node>
 {groups}

@@ -14,6 +14,8 @@
   <arg name="stage_world" default="" doc="stage .world file (sim:=stage)"/>
   <arg name="stage_gui" default="false"/>
   <arg name="ground_truth_rate" default="10.0" doc="sim:=lite: base_pose_ground_truth per robot, Hz (Stage: 10)"/>
+  <arg name="odom_rate" default="10.0" doc="sim:=lite: odom and its tf per robot, Hz (Stage: 10; TurtleBot3's Gazebo: 30)"/>
+  <arg name="joint_states_rate" default="10.0" doc="sim:=lite: joint_states per robot, Hz (robot_state_publisher sends wheel tf at 10)"/>
 
   <node if="$(eval sim == 'lite')" pkg="nimblenav" type="simulator" name="simulator">
     <!-- its world is the served /map (latched) or /static_map: the map every robot shares -->
@@ -21,6 +23,10 @@
     <!-- Stage's rate (interval_sim 100 ms): each ground-truth message becomes one map -> odom
          from that robot's fake_localization, which every robot's tf listeners receive -->
     <param name="ground_truth_rate" value="$(arg ground_truth_rate)"/>
+    <!-- odometry at Stage's rate too: its tf (all robots in one message) reaches every robot's
+         tf listeners, the one N-squared stream left (issue 18: 16 robots on 2 cores) -->
+    <param name="odom_rate" value="$(arg odom_rate)"/>
+    <param name="joint_states_rate" value="$(arg joint_states_rate)"/>
   </node>
 
   <node if="$(eval sim == 'stage')" pkg="nimblenav" type="stage" name="stageros"

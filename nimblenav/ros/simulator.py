@@ -374,6 +374,8 @@ class SimulatorNode:
         if step % self.js_every == 0:
             pos, vel = world.wheel_positions, world.wheel_velocities
             for i, io in enumerate(self.io):
+                if io.js_pub.get_num_connections() == 0:
+                    continue  # nobody listens (no robot_state_publisher): building it is the cost
                 io.js.header.stamp = stamp
                 io.js.position = [float(pos[i, 0]), float(pos[i, 1])]
                 io.js.velocity = [float(vel[i, 0]), float(vel[i, 1])]
@@ -419,7 +421,9 @@ class SimulatorNode:
             try:
                 self._tick()
             except Exception as exc:  # one bad tick must not stop the world for every robot
-                if rospy.is_shutdown():  # topics closed under us while shutting down
+                # topics closed under us while shutting down (is_shutdown turns true only after
+                # the shutdown hooks that close them)
+                if rospy.is_shutdown() or rospy.core.is_shutdown_requested():
                     return
                 rospy.logerr_throttle(5.0, "simulator: tick failed: %r", exc)
             if period <= 0:
