@@ -678,7 +678,7 @@ class GoalDispatcher:
                 if self.scheduler.done:
                     break
             try:
-                rate.sleep()
+                self._sleep_cycle(rate)
             except rospy.ROSInterruptException:
                 break
         self.master_watch.stop()
@@ -697,6 +697,27 @@ class GoalDispatcher:
         if not up:
             return EXIT_REFUSED
         return EXIT_OK if self.scheduler.succeeded else EXIT_FAILED
+
+    def _sleep_cycle(self, rate: rospy.Rate) -> None:
+        """``rate.sleep()``, but under sim time one that also ends once the master is lost.
+
+        Under sim time ``rate.sleep()`` waits for ``/clock``; when the simulator goes with the
+        master (roslaunch stopped on the base station) the clock never comes, and the loop would
+        hang instead of exiting with the progress saved.
+        """
+        if rospy.rostime.is_wallclock():
+            rate.sleep()
+            return
+        end = rospy.get_time() + 1.0 / self.cfg.rate_hz
+        cond = rospy.rostime.get_rostime_cond()
+        while rospy.get_time() < end:
+            if rospy.is_shutdown():
+                raise rospy.ROSInterruptException("ROS shutdown request")
+            watch = self.master_watch
+            if watch is not None and 0 < self.cfg.master_lost_s <= watch.silent_s():
+                return  # the loop's master check says the rest
+            with cond:
+                cond.wait(0.1)  # notified on every /clock message
 
     def finish(self) -> None:
         """Log, publish and write the summary; save the state file a last time."""

@@ -272,5 +272,45 @@ def test_silent_move_base_is_dropped_then_rejoins_and_its_old_goal_is_cancelled(
                      f"{time.monotonic() - resumed_at:.1f} s after it spoke again")
 
 
+def sim_clock() -> None:
+    """A simulator's /clock alone: sim time at real time, 50 Hz."""
+    import rospy
+    from rosgraph_msgs.msg import Clock
+
+    rospy.init_node("simulator")
+    pub = rospy.Publisher("/clock", Clock, queue_size=1)
+    start = time.monotonic()
+    while not rospy.core.is_shutdown_requested():
+        pub.publish(Clock(clock=rospy.Time.from_sec(time.monotonic() - start + 1.0)))
+        time.sleep(0.02)
+
+
+def test_master_lost_with_its_simulator_under_sim_time_still_exits(ros_master: Any, tmp_path: Path) -> None:
+    """roslaunch stopped on the base station takes the master and the simulator (/clock) at once:
+    a dispatcher on sim time must still notice, save its progress and exit (code 3), not hang."""
+    import xmlrpc.client
+
+    xmlrpc.client.ServerProxy(ros_master.uri).setParam("/integration_test", "/use_sim_time", True)
+    clock = ros_master.spawn("sim_clock", [sys.executable, os.path.abspath(__file__), "--sim-clock"])
+    mission_path = tmp_path / "mission.yaml"
+    mission_path.write_text(yaml.safe_dump(MISSION))
+    state_path = tmp_path / "progress.json"
+    run = Run(ros_master, tmp_path, "sim", mission_path, state_path)
+    deadline = time.monotonic() + 40.0
+    while not any(s["state"] == "SUCCEEDED" for s in ((read_json(state_path) or {}).get("goals") or {}).values()):
+        assert run.dispatcher.proc.poll() is None, f"the dispatcher ended early:\n{run.log()[-4000:]}"
+        assert time.monotonic() < deadline, f"no goal reached within 40 s:\n{run.log()[-4000:]}"
+        time.sleep(0.1)
+    clock.stop(5.0)  # the clock stops first, as the simulator dies with the launch
+    ros_master.kill()
+    code = run.wait(MASTER_LOST_S + 20.0)
+    assert code == 3, f"exit code {code}, expected 3 (master lost):\n{run.log()[-4000:]}"
+    state = read_json(state_path)
+    assert state is not None and any(s["state"] == "SUCCEEDED" for s in state["goals"].values())
+    run.stop_servers()
+
+
 if __name__ == "__main__" and len(sys.argv) >= 5 and sys.argv[1] == "--fake-move-base":
     fake_move_base(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))
+elif __name__ == "__main__" and len(sys.argv) >= 2 and sys.argv[1] == "--sim-clock":
+    sim_clock()
