@@ -71,7 +71,7 @@ def room(n: int) -> Tuple[np.ndarray, List[Tuple[float, float, float]], List[Tup
 
 
 def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: float, gt_rate: float = 10.0,
-               nav: str = "lite") -> str:
+               nav: str = "lite", odom_rate: float = ODOM_RATE) -> str:
     """The fleet's launch file; ``nav`` ros: the real map_server, fake_localization and move_base."""
     pkg = {name: name if nav == "ros" else "nimblenav" for name in ("map_server", "fake_localization")}
     robots = "\n".join(f"        - {{name: turtle_{i}, x: {x}, y: {y}, yaw: {yaw}}}"
@@ -95,7 +95,7 @@ def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: flo
       publish_static_frames: true
       real_time_factor: {rtf}
       ground_truth_rate: {gt_rate}
-      odom_rate: {ODOM_RATE}
+      odom_rate: {odom_rate}
     </rosparam>
   </node>
 {groups}
@@ -103,7 +103,7 @@ def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: flo
 """
 
 
-def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: float = 10.0,
+def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: float = 10.0, odom_rate: float = ODOM_RATE,
            nav: str = "lite") -> Dict[str, float]:
     """One fleet size in its own master; returns the measured figures."""
     port = free_port()
@@ -113,7 +113,7 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
     _, map_yaml = write_map(os.path.join(tmp, "room"), occ, 0.05)
     launch = os.path.join(tmp, "fleet.launch")
     with open(launch, "w") as f:
-        f.write(launch_xml(map_yaml, starts, rtf, gt_rate, nav))
+        f.write(launch_xml(map_yaml, starts, rtf, gt_rate, nav, odom_rate))
     log = open(os.path.join(tmp, "roslaunch.log"), "w")  # noqa: SIM115 (closed in finally)
     proc = subprocess.Popen(["roslaunch", "-p", str(port), launch], stdout=log, stderr=subprocess.STDOUT,
                             start_new_session=True)
@@ -265,7 +265,8 @@ def _run_worker(n: int, args: argparse.Namespace, nav: str, rtf: float) -> Optio
     """
     duration = args.duration * args.rtf / rtf
     cmd = [sys.executable, __file__, "--worker", str(n), "--duration", str(duration), "--rtf",
-           str(rtf), "--ground-truth-rate", str(args.ground_truth_rate), "--nav", nav]
+           str(rtf), "--ground-truth-rate", str(args.ground_truth_rate), "--odom-rate", str(args.odom_rate),
+           "--nav", nav]
     out = subprocess.run(cmd + (["--idle"] if args.idle else []), capture_output=True, text=True,
                          timeout=900, check=False)
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
@@ -286,6 +287,9 @@ def main() -> None:
     ap.add_argument("--ground-truth-rate", type=float, default=10.0,
                     help="the simulator's ~ground_truth_rate (Hz): Stage's 10 Hz, as the real Stage + "
                          "fake_localization stack runs; each message becomes one map -> odom tf for every listener")
+    ap.add_argument("--odom-rate", type=float, default=ODOM_RATE,
+                    help="the simulator's ~odom_rate (Hz, odom and its tf): Stage's 10 Hz, as simulator.launch "
+                         "sets it (30: TurtleBot3's Gazebo rate, the simulator's own default)")
     ap.add_argument("--idle", action="store_true",
                     help="send no goals: the cost of sensing, costmaps and tf alone (a profiling baseline)")
     ap.add_argument("--nav", nargs="+", choices=("ros", "lite"), default=["lite"],
@@ -295,7 +299,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.worker:
         print(json.dumps(worker(args.worker, args.duration, args.rtf, args.idle, args.ground_truth_rate,
-                                args.nav[0])), flush=True)
+                                args.odom_rate, args.nav[0])), flush=True)
         return
     print(cpu_description())
     print(f"kernels: {compiled.describe()}")
