@@ -207,15 +207,12 @@ def run_mission(args: argparse.Namespace, hosts: Optional[str]) -> Dict[str, Any
 
 def _hosts(robots: int, tmp: str, env: Dict[str, str], port: int) -> Tuple[Any, Dict[str, str], List[str], List[Any]]:
     """Namespace hosts for ``robots``: (cluster, the base's env, its exec prefix, each robot's machine)."""
-    import rospkg
-
     from nimblenav.hosts import HostCluster
 
     cluster = HostCluster(robots, os.path.join(tmp, "hosts"))
     cluster.up()
-    env_loader = os.path.join(rospkg.RosPack().get_path("nimblenav"), "launch", "env_loader.sh")
     return (cluster, cluster.base_env(env, master_port=port), cluster.base.exec_prefix(),
-            [cluster.machine(i, env_loader) for i in range(robots)])
+            [cluster.machine(i) for i in range(robots)])
 
 
 def _wait_for_master(prefix: List[str], env: Dict[str, str], limit_s: float) -> None:

@@ -191,19 +191,16 @@ class StackRun:
         robots = [p.robot for p in self.prepared.plans]
         if self.hosts is None:
             return robots
-        import rospkg
-
         from nimblenav.fleet.robot import Machine
 
-        env_loader = os.path.join(rospkg.RosPack().get_path("nimblenav"), "launch", "env_loader.sh")
-        return [dataclasses.replace(r, machine=Machine(**self.hosts.machine(i, env_loader)))
+        return [dataclasses.replace(r, machine=Machine(**self.hosts.machine(i)))
                 for i, r in enumerate(robots)]
 
     def check_placement(self) -> None:
         """--hosts: each robot's nodes found (from /proc) on its own host, the rest on the base station."""
-        from nimblenav.hosts.fleet import ROBOT_NODES
+        from nimblenav.hosts.fleet import BASE_NODES, ROBOT_NODES
 
-        names = [f"/{p.name}/{n}" for p in self.prepared.plans for n in ROBOT_NODES] + ["/map_server", "/simulator"]
+        names = [f"/{p.name}/{n}" for p in self.prepared.plans for n in ROBOT_NODES] + list(BASE_NODES)
 
         def found() -> bool:  # move_base registers once its kernels are warm
             self.placement = self.hosts.placement(self.env["ROS_MASTER_URI"], names)
@@ -217,7 +214,7 @@ class StackRun:
                 entry = self.placement[f"/{plan.name}/{node}"]
                 if entry["host"] != self.hosts.robots[i].name:
                     wrong.append(f"/{plan.name}/{node} on {entry['host'] or 'no host found'}")
-        for node in ("/map_server", "/simulator"):
+        for node in BASE_NODES:
             if self.placement[node]["host"] != "base":
                 wrong.append(f"{node} on {self.placement[node]['host'] or 'no host found'}")
         if wrong:

@@ -3,7 +3,7 @@
     with HostCluster(2, "/tmp/run") as cluster:
         env = cluster.base_env()            # ROS_IP, HOME (ssh files), ROS_MASTER_URI for the base
         subprocess.run(cluster.base.exec_prefix() + ["roslaunch", ...], env=env)
-        cluster.machine(0, env_loader)      # the robots file's `machine:` entry of robot host 0
+        cluster.machine(0)                  # the robots file's `machine:` entry of robot host 0
         cluster.host_of_pid(pid)            # which host a node runs on (from /proc)
 
 Everything is removed on exit, on an exception and on Ctrl-C (the caller's ``with``), and a
@@ -22,7 +22,7 @@ import xmlrpc.client
 from typing import Any, Dict, List, Optional, Sequence
 
 from nimblenav.demo.processes import Child
-from nimblenav.hosts.netns import HostError, NetHost, Network, entered, netns_inode, pid_netns_inode
+from nimblenav.hosts.netns import HostError, NetHost, Network, delete_namespaces, entered, netns_inode, pid_netns_inode
 from nimblenav.hosts.sshd import SSHD, ClientFiles, make_key, prepare_host, wait_for_login
 from nimblenav.io_utils import atomic_write_text
 from nimblenav.machine import ros_home
@@ -66,7 +66,6 @@ class HostCluster:
         self.client = ClientFiles(os.path.join(self.folder, "base_home"), os.path.join(self.folder, "client_key"),
                                   self.user)
         self.sshd: Dict[str, Child] = {}
-        self.started_at = 0.0
 
     @property
     def base(self) -> NetHost:
@@ -101,7 +100,6 @@ class HostCluster:
         except BaseException:
             self.down()
             raise
-        self.started_at = time.monotonic()
         LOG.info("hosts up in %.1f s: base %s (%s), %s", time.monotonic() - t0, self.base.netns, self.base.address,
                  ", ".join(f"{h.name} {h.address}" for h in self.robots))
 
@@ -144,8 +142,13 @@ class HostCluster:
                    ROS_MASTER_URI=f"http://{self.base.address}:{master_port}")
         return out
 
-    def machine(self, index: int, env_loader: str, timeout_s: float = 20.0) -> Dict[str, Any]:
-        """The robots file's ``machine:`` entry for robot host ``index``."""
+    def machine(self, index: int, env_loader: str = "", timeout_s: float = 20.0) -> Dict[str, Any]:
+        """The robots file's ``machine:`` entry for robot host ``index`` (``env_loader``: the
+        package's ``launch/env_loader.sh`` unless given; every host sees the same file system)."""
+        if not env_loader:
+            import rospkg
+
+            env_loader = os.path.join(rospkg.RosPack().get_path("nimblenav"), "launch", "env_loader.sh")
         host = self.robots[index]
         return {"address": host.address, "user": self.user, "env_loader": env_loader, "timeout": timeout_s}
 
@@ -202,11 +205,10 @@ def clean(folder: str = "", all_dead: bool = False) -> List[str]:
             parts = name.split("-")
             if len(parts) == 3 and parts[0] == "nnh" and not os.path.exists(f"/proc/{pid_of_tag(parts[1])}"):
                 names.append(name)
-    net = Network(1, "x")
-    net.made = [n for n in dict.fromkeys(names) if os.path.exists(f"/run/netns/{n}")]
-    removed = list(net.made)
-    left = net.down()
+    present = [n for n in dict.fromkeys(names) if os.path.exists(f"/run/netns/{n}")]
+    left = delete_namespaces(present)
+    removed = [n for n in present if n not in left]
     if folder and not left:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(os.path.join(folder, STATE_FILE))
-    return [n for n in removed if n not in left]
+    return removed

@@ -46,8 +46,7 @@ class HostFleet:
 
     def robots_file(self) -> str:
         """The robots YAML: each robot with the ``machine:`` of its host."""
-        env_loader = os.path.join(self.pkg, "launch", "env_loader.sh")
-        doc = {"robots": [{"name": name, "pose": pose, "machine": self.cluster.machine(i, env_loader)}
+        doc = {"robots": [{"name": name, "pose": pose, "machine": self.cluster.machine(i)}
                           for i, (name, pose) in enumerate(zip(self.robots, self.poses))]}
         path = os.path.join(self.folder, "robots.yaml")
         with open(path, "w", encoding="utf-8") as handle:

@@ -23,7 +23,8 @@ import threading
 from dataclasses import dataclass
 from typing import Iterator, List, Optional, Sequence
 
-__all__ = ["HostError", "NetHost", "Network", "can_make_namespaces", "entered", "netns_inode", "pid_netns_inode"]
+__all__ = ["HostError", "NetHost", "Network", "can_make_namespaces", "delete_namespaces", "entered", "netns_inode",
+           "pid_netns_inode"]
 
 NETNS_DIR = "/run/netns"
 CLONE_NEWNET = 0x40000000
@@ -179,13 +180,18 @@ class Network:
     def down(self) -> List[str]:
         """Kill every process still in these namespaces, then delete them (veths and bridge go with
         them). Returns what could not be removed (empty when all went)."""
-        left: List[str] = []
-        for netns in reversed(self.made):
-            for pid in NetHost("", netns, "").pids():
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(pid, 9)
-            if _ip(["netns", "delete", netns], check=False).returncode != 0 and \
-                    os.path.exists(os.path.join(NETNS_DIR, netns)):
-                left.append(netns)
-        self.made = left
-        return left
+        self.made = delete_namespaces(list(reversed(self.made)))
+        return self.made
+
+
+def delete_namespaces(names: Sequence[str]) -> List[str]:
+    """Kill every process in each namespace, then delete it; returns those that could not be removed."""
+    left: List[str] = []
+    for netns in names:
+        for pid in NetHost("", netns, "").pids():
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, 9)
+        if _ip(["netns", "delete", netns], check=False).returncode != 0 and \
+                os.path.exists(os.path.join(NETNS_DIR, netns)):
+            left.append(netns)
+    return left
