@@ -560,18 +560,11 @@ class MoveBaseNode(ex.Backend):
         rospy.loginfo_throttle(5.0, f"move_base: {total} bad goals rejected so far ({summary})")
         return text
 
-    def _accept(self, target: PoseStamped) -> bool:
-        """Take a goal; False (after aborting it) when its quaternion is invalid."""
-        q = target.pose.orientation
-        problem = quaternion_problem(q.x, q.y, q.z, q.w)
-        if problem:
-            rospy.logerr(problem)
-            self.server.set_aborted(MoveBaseResult(), ex.TEXT_INVALID_QUATERNION)
-            return False
+    def _accept(self, target: PoseStamped) -> None:
+        """Take a goal (already screened on arrival: ScreeningActionServer / goal_problem)."""
         self.goal = self.goal_to_global(target)
         self.executive.new_goal(rospy.get_time())
         self.goal_pub.publish(self.goal)
-        return True
 
     def _execute(self, goal) -> None:
         try:
@@ -583,16 +576,13 @@ class MoveBaseNode(ex.Backend):
                 self.server.set_aborted(MoveBaseResult(), f"Internal error in the move_base stand-in: {err}")
 
     def _execute_loop(self, goal) -> None:
-        if not self._accept(goal.target_pose):
-            return
+        self._accept(goal.target_pose)
         self.publish_velocity(0.0, 0.0)
         rate = rospy.Rate(self.p.controller_frequency)
         while not rospy.is_shutdown():
             if self.server.is_preempt_requested():
                 if self.server.is_new_goal_available():
-                    new_goal = self.server.accept_new_goal()
-                    if not self._accept(new_goal.target_pose):
-                        return
+                    self._accept(self.server.accept_new_goal().target_pose)
                 else:
                     self.executive.reset()
                     self.server.set_preempted()
