@@ -31,3 +31,9 @@ class TimeoutTransport(xmlrpc.client.Transport):
         conn = super().make_connection(host)
         conn.timeout = self.timeout_s
         return conn
+
+
+def xmlrpc_call(uri: str, method: str, *args: Any, timeout_s: float = 5.0) -> Any:
+    """``method(*args)`` of the ROS XML-RPC API at ``uri`` (a master's or a node's): ``[code, msg, value]``.
+    A master or node that is gone, or behind a cut link, raises OSError after ``timeout_s`` instead of hanging."""
+    return getattr(xmlrpc.client.ServerProxy(uri, transport=TimeoutTransport(timeout_s)), method)(*args)

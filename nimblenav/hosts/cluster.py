@@ -26,9 +26,9 @@ from nimblenav.hosts.netns import HostError, NetHost, Network, delete_namespaces
 from nimblenav.hosts.sshd import SSHD, ClientFiles, make_key, prepare_host, wait_for_login
 from nimblenav.io_utils import atomic_write_text
 from nimblenav.machine import ros_home
-from nimblenav.net import TimeoutTransport
+from nimblenav.net import xmlrpc_call
 
-__all__ = ["STATE_FILE", "HostCluster", "clean", "tag_for_pid", "xmlrpc_call"]
+__all__ = ["STATE_FILE", "HostCluster", "clean", "tag_for_pid"]
 
 LOG = logging.getLogger("nimblenav.hosts")
 STATE_FILE = "cluster.json"
@@ -44,12 +44,6 @@ def tag_for_pid(pid: int) -> str:
         out = _DIGITS[digit] + out
         if pid == 0:
             return out
-
-
-def xmlrpc_call(uri: str, method: str, *args: Any, timeout_s: float = 5.0) -> Any:
-    """``method(*args)`` of the ROS XML-RPC API at ``uri`` (a master's or a node's): ``[code, msg, value]``.
-    A node behind a cut link raises OSError after ``timeout_s`` instead of hanging."""
-    return getattr(xmlrpc.client.ServerProxy(uri, transport=TimeoutTransport(timeout_s)), method)(*args)
 
 
 def pid_of_tag(tag: str) -> int:

@@ -16,7 +16,8 @@ from typing import Any, Dict, List, Optional, Sequence
 import yaml
 
 from nimblenav.demo.processes import Child, Launch, StackError, node_executable, tail, wait_until
-from nimblenav.hosts.cluster import HostCluster, xmlrpc_call
+from nimblenav.hosts.cluster import HostCluster
+from nimblenav.net import xmlrpc_call
 
 __all__ = ["BASE_NODES", "MASTER_PORT", "ROBOT_NODES", "HostFleet", "wait_exit"]
 

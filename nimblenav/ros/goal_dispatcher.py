@@ -123,7 +123,7 @@ from nimblenav.mission import (
     write_progress,
     write_summary,
 )
-from nimblenav.net import TimeoutTransport
+from nimblenav.net import xmlrpc_call
 from nimblenav.ros.msg_conv import grid_from_msg
 
 EXIT_OK, EXIT_FAILED, EXIT_REFUSED, EXIT_MASTER_LOST = 0, 1, 2, 3
@@ -273,9 +273,8 @@ class MasterWatch:
 
     def poll(self) -> bool:
         """Ask the master once; True if it answered."""
-        proxy = xmlrpc.client.ServerProxy(self.uri, transport=TimeoutTransport(self.timeout_s))
         try:
-            code, _msg, _pid = proxy.getPid(self.caller_id)
+            code, _msg, _pid = xmlrpc_call(self.uri, "getPid", self.caller_id, timeout_s=self.timeout_s)
         except (OSError, xmlrpc.client.Error, http.client.HTTPException, ValueError) as exc:
             self.last_error = str(exc) or type(exc).__name__
             return False

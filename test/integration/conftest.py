@@ -22,7 +22,7 @@ from typing import Dict, Iterator, List, Optional, Sequence
 import pytest
 
 from nimblenav.demo.processes import Child, wait_until
-from nimblenav.net import TimeoutTransport, free_port
+from nimblenav.net import free_port, xmlrpc_call
 
 
 class RosMaster:
@@ -48,9 +48,8 @@ class RosMaster:
 
     def answers(self, timeout_s: float = 1.0) -> bool:
         """Does a master answer getPid on our port now?"""
-        transport = TimeoutTransport(timeout_s)
         try:
-            code, _, _ = xmlrpc.client.ServerProxy(self.uri, transport=transport).getPid("/integration_test")
+            code, _, _ = xmlrpc_call(self.uri, "getPid", "/integration_test", timeout_s=timeout_s)
         except (OSError, xmlrpc.client.Error, http.client.HTTPException):
             return False
         return code == 1
