@@ -54,6 +54,8 @@ with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "config
     CONTROLLER_FREQUENCY = float(yaml.safe_load(_f)["controller_frequency"])
 #: Odometry (and its tf) per robot, Hz: Stage's rate, as launch/include/simulator.launch sets it.
 ODOM_RATE = 10.0
+#: World steps (and /clock messages) per simulated second: Stage's, as simulator.launch sets it.
+STEP_RATE = 10.0
 #: Command-line needles of the nodes whose CPU is reported separately (simulator: the whole fleet's).
 NODE_KINDS = ("move_base", "fake_localization", "simulator")
 
@@ -71,7 +73,7 @@ def room(n: int) -> Tuple[np.ndarray, List[Tuple[float, float, float]], List[Tup
 
 
 def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: float, gt_rate: float = 10.0,
-               nav: str = "lite", odom_rate: float = ODOM_RATE) -> str:
+               nav: str = "lite", odom_rate: float = ODOM_RATE, step_rate: float = STEP_RATE) -> str:
     """The fleet's launch file; ``nav`` ros: the real map_server, fake_localization and move_base."""
     pkg = {name: name if nav == "ros" else "nimblenav" for name in ("map_server", "fake_localization")}
     robots = "\n".join(f"        - {{name: turtle_{i}, x: {x}, y: {y}, yaw: {yaw}}}"
@@ -80,6 +82,7 @@ def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: flo
     <node pkg="{pkg['fake_localization']}" type="fake_localization" name="fake_localization">
       <param name="odom_frame_id" value="turtle_{i}/odom"/>
       <param name="base_frame_id" value="turtle_{i}/base_footprint"/>
+      <param name="use_odom_topic" value="true"/>
     </node>
     <include file="$(find nimblenav)/launch/include/navigation.launch">
       <arg name="name" value="turtle_{i}"/><arg name="nav" value="{nav}"/>
@@ -96,6 +99,7 @@ def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: flo
       real_time_factor: {rtf}
       ground_truth_rate: {gt_rate}
       odom_rate: {odom_rate}
+      step_rate: {step_rate}
     </rosparam>
   </node>
 {groups}
@@ -104,7 +108,7 @@ def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: flo
 
 
 def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: float = 10.0, odom_rate: float = ODOM_RATE,
-           nav: str = "lite") -> Dict[str, float]:
+           nav: str = "lite", step_rate: float = STEP_RATE) -> Dict[str, float]:
     """One fleet size in its own master; returns the measured figures."""
     port = free_port()
     os.environ["ROS_MASTER_URI"] = f"http://localhost:{port}"
@@ -113,7 +117,7 @@ def worker(n: int, duration: float, rtf: float, idle: bool = False, gt_rate: flo
     _, map_yaml = write_map(os.path.join(tmp, "room"), occ, 0.05)
     launch = os.path.join(tmp, "fleet.launch")
     with open(launch, "w") as f:
-        f.write(launch_xml(map_yaml, starts, rtf, gt_rate, nav, odom_rate))
+        f.write(launch_xml(map_yaml, starts, rtf, gt_rate, nav, odom_rate, step_rate))
     log = open(os.path.join(tmp, "roslaunch.log"), "w")  # noqa: SIM115 (closed in finally)
     proc = subprocess.Popen(["roslaunch", "-p", str(port), launch], stdout=log, stderr=subprocess.STDOUT,
                             start_new_session=True)
@@ -266,7 +270,7 @@ def _run_worker(n: int, args: argparse.Namespace, nav: str, rtf: float) -> Optio
     duration = args.duration * args.rtf / rtf
     cmd = [sys.executable, __file__, "--worker", str(n), "--duration", str(duration), "--rtf",
            str(rtf), "--ground-truth-rate", str(args.ground_truth_rate), "--odom-rate", str(args.odom_rate),
-           "--nav", nav]
+           "--step-rate", str(args.step_rate), "--nav", nav]
     out = subprocess.run(cmd + (["--idle"] if args.idle else []), capture_output=True, text=True,
                          timeout=900, check=False)
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("{")]
@@ -290,6 +294,9 @@ def main() -> None:
     ap.add_argument("--odom-rate", type=float, default=ODOM_RATE,
                     help="the simulator's ~odom_rate (Hz, odom and its tf): Stage's 10 Hz, as simulator.launch "
                          "sets it (30: TurtleBot3's Gazebo rate, the simulator's own default)")
+    ap.add_argument("--step-rate", type=float, default=STEP_RATE,
+                    help="the simulator's ~step_rate (Hz; also the /clock rate, which wakes every sleeping "
+                         "thread of every node): Stage's 10 Hz, as simulator.launch sets it (30: the code's default)")
     ap.add_argument("--idle", action="store_true",
                     help="send no goals: the cost of sensing, costmaps and tf alone (a profiling baseline)")
     ap.add_argument("--nav", nargs="+", choices=("ros", "lite"), default=["lite"],
@@ -299,7 +306,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.worker:
         print(json.dumps(worker(args.worker, args.duration, args.rtf, args.idle, args.ground_truth_rate,
-                                args.odom_rate, args.nav[0])), flush=True)
+                                args.odom_rate, args.nav[0], args.step_rate)), flush=True)
         return
     print(cpu_description())
     print(f"kernels: {compiled.describe()}")

@@ -46,6 +46,10 @@
       <param name="odom_frame_id" value="$(arg name)/odom"/>
       <param name="base_frame_id" value="$(arg name)/base_footprint"/>
       <param name="global_frame_id" value="map"/>
+      <!-- a simulator sends odom -> base_footprint on the robot's own odom topic as well as on
+           /tf, where every robot's transforms arrive: the stand-in reads the topic (the real
+           node ignores this parameter) -->
+      <param name="use_odom_topic" value="$(eval sim != 'none')"/>
       <remap if="$(eval ground_truth_topic != 'base_pose_ground_truth')"
              from="base_pose_ground_truth" to="$(arg ground_truth_topic)"/>
     </node>

@@ -13,6 +13,7 @@
   <arg name="robots" doc="YAML list of {name, x, y, yaw}: the robots and their initial poses"/>
   <arg name="stage_world" default="" doc="stage .world file (sim:=stage)"/>
   <arg name="stage_gui" default="false"/>
+  <arg name="step_rate" default="10.0" doc="sim:=lite: world steps and /clock messages per simulated second (Stage: 10)"/>
   <arg name="ground_truth_rate" default="10.0" doc="sim:=lite: base_pose_ground_truth per robot, Hz (Stage: 10)"/>
   <arg name="odom_rate" default="10.0" doc="sim:=lite: odom and its tf per robot, Hz (Stage: 10; TurtleBot3's Gazebo: 30)"/>
   <arg name="joint_states_rate" default="10.0" doc="sim:=lite: joint_states per robot, Hz (robot_state_publisher sends wheel tf at 10)"/>
@@ -23,6 +24,9 @@
     <!-- Stage's rate (interval_sim 100 ms): each ground-truth message becomes one map -> odom
          from that robot's fake_localization, which every robot's tf listeners receive -->
     <param name="ground_truth_rate" value="$(arg ground_truth_rate)"/>
+    <!-- Stage's step (interval_sim 100 ms): each step is one /clock message, and under sim time
+         every sleeping thread of every node (rospy's timers and rates) wakes on each -->
+    <param name="step_rate" value="$(arg step_rate)"/>
     <!-- odometry at Stage's rate too: its tf (all robots in one message) reaches every robot's
          tf listeners, the one N-squared stream left (issue 18: 16 robots on 2 cores) -->
     <param name="odom_rate" value="$(arg odom_rate)"/>

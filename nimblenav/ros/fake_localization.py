@@ -9,6 +9,7 @@ Subscribes:
         at its stamp.
     ``initialpose`` (geometry_msgs/PoseWithCovarianceStamped): resets the offset so that the
         estimate jumps to the given pose (a warning if its frame is not the global frame).
+    ``odom`` (nav_msgs/Odometry), only with ``~use_odom_topic``: see below.
 Publishes:
     ``amcl_pose`` (PoseWithCovarianceStamped, latched; global frame, ground-truth stamp, zero
     covariance), ``particlecloud`` (PoseArray with one pose, latched), and tf
@@ -16,6 +17,13 @@ Publishes:
 Parameters (defaults as the real node): ``~odom_frame_id`` (odom), ``~base_frame_id``
     (base_link), ``~global_frame_id`` (map), ``~delta_x``, ``~delta_y``, ``~delta_yaw`` (0),
     ``~transform_tolerance`` (0.1 s). Frame ids are used verbatim, as the real node does.
+    NimbleNav's own: ``~use_odom_topic`` (false): take ``odom_frame_id -> base_frame_id`` from the
+    ``odom`` topic instead of ``/tf``. A simulator (Stage, NimbleNav's) sends the same pose with
+    the same stamp on both; the topic is this robot's alone, while ``/tf`` carries every robot's
+    ``map -> odom`` and odometry, which each fake_localization would otherwise receive (issue 18:
+    the fleet's tf cost grows with N squared). The real node has no such parameter and ignores
+    it. An odometry message naming other frames (a driver whose tf comes from a filter, say)
+    switches the node back to ``/tf`` for good, with a warning.
 
 The algebra lives in :mod:`nimblenav.localization`.
 """
@@ -38,7 +46,7 @@ from tf2_msgs.msg import TFMessage
 from nimblenav.localization import FakeLocalizer, translation_quaternion
 from nimblenav.ros.msg_conv import matrix_to_pose, pose_to_matrix, transform_to_matrix
 from nimblenav.ros.robot_tf import listener_for
-from nimblenav.validators import as_float
+from nimblenav.validators import as_bool, as_float
 
 #: The real node's tf2 MessageFilter queue for ground truth.
 GROUND_TRUTH_QUEUE = 100
@@ -55,6 +63,7 @@ class FakeLocalizationConfig:
     delta_y: float = 0.0
     delta_yaw: float = 0.0
     transform_tolerance: float = 0.1
+    use_odom_topic: bool = False
 
 
 def load_config() -> FakeLocalizationConfig:
@@ -65,7 +74,8 @@ def load_config() -> FakeLocalizationConfig:
         base_frame_id=str(rospy.get_param("~base_frame_id", d.base_frame_id)),
         global_frame_id=str(rospy.get_param("~global_frame_id", d.global_frame_id)),
         **{key: as_float(rospy.get_param(f"~{key}", getattr(d, key)), f"~{key}", finite=False)
-           for key in ("delta_x", "delta_y", "delta_yaw", "transform_tolerance")})
+           for key in ("delta_x", "delta_y", "delta_yaw", "transform_tolerance")},
+        use_odom_topic=as_bool(rospy.get_param("~use_odom_topic", d.use_odom_topic), "~use_odom_topic"))
 
 
 class FakeLocalizationNode:
@@ -83,7 +93,12 @@ class FakeLocalizationNode:
         self._last_estimate: Optional[np.ndarray] = None
         self._tf_missing_since: Optional[float] = None
         self.buffer = tf2_ros.Buffer()
-        self.listener = listener_for(self.buffer, self.base_frame)  # this robot's frames only (robot_tf)
+        self.listener: Optional[object] = None
+        self._odom_sub: Optional[rospy.Subscriber] = None
+        if config.use_odom_topic:
+            self._odom_sub = rospy.Subscriber("odom", Odometry, self._odom, queue_size=10)
+        else:
+            self._listen_to_tf()
         # tf2_ros.TransformBroadcaster's publisher, but synchronous (queue_size=None): a queued
         # publisher hands every message to one thread per subscriber, and on /tf every node of
         # every robot subscribes, so each map -> odom woke ~2 threads per robot in this process.
@@ -99,8 +114,39 @@ class FakeLocalizationNode:
         self._tf.child_frame_id = self.odom_frame
         rospy.Subscriber("base_pose_ground_truth", Odometry, self._ground_truth, queue_size=GROUND_TRUTH_QUEUE)
         rospy.Subscriber("initialpose", PoseWithCovarianceStamped, self._initial_pose, queue_size=1)
-        # Retry queued ground truth when tf catches up without a new message arriving.
-        self._timer = rospy.Timer(rospy.Duration(0.05), lambda _evt: self._drain())
+        # Retry queued ground truth when tf catches up without a new message arriving (on the
+        # odom topic, each odometry message retries instead).
+        self._timer = None if config.use_odom_topic else rospy.Timer(rospy.Duration(0.05), lambda _evt: self._drain())
+
+    def _listen_to_tf(self) -> None:
+        self.listener = listener_for(self.buffer, self.base_frame)  # this robot's frames only (robot_tf)
+
+    def _odom(self, msg: Odometry) -> None:
+        """``~use_odom_topic``: the odometry pose as the ``odom -> base`` transform, at its stamp."""
+        if self._odom_sub is None:
+            return  # switched to /tf; a message already in flight
+        frames = (msg.header.frame_id.lstrip("/"), msg.child_frame_id.lstrip("/"))
+        if frames != (self.odom_frame.lstrip("/"), self.base_frame.lstrip("/")):
+            rospy.logwarn("fake_localization: odom names frames %s -> %s, not %s -> %s: taking odometry "
+                          "from /tf instead (~use_odom_topic)", frames[0] or "''", frames[1] or "''",
+                          self.odom_frame, self.base_frame)
+            self._odom_sub.unregister()
+            self._odom_sub = None
+            self._listen_to_tf()
+            self._timer = rospy.Timer(rospy.Duration(0.05), lambda _evt: self._drain())
+            return
+        t = TransformStamped()
+        t.header.stamp = msg.header.stamp
+        t.header.frame_id, t.child_frame_id = self.odom_frame, self.base_frame
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = p.x, p.y, p.z
+        t.transform.rotation = q
+        try:
+            self.buffer.set_transform(t, "odom")
+        except Exception as exc:  # noqa: BLE001 - tf2 rejects a NaN or unnormalised pose; one bad message only
+            rospy.logwarn_throttle(5.0, "fake_localization: ignoring odometry: %s", exc)
+            return
+        self._drain()
 
     def _ground_truth(self, msg: Odometry) -> None:
         with self._lock:
@@ -175,6 +221,8 @@ class FakeLocalizationNode:
         rot.x, rot.y, rot.z, rot.w = qx, qy, qz, qw
         self._tf_batch.transforms = [tf_msg]
         self.tf_pub.publish(self._tf_batch)
+        if self.listener is None:  # not listening to /tf: initialpose looks map -> base up here
+            self.buffer.set_transform(tf_msg, "fake_localization")
         pose_msg = PoseWithCovarianceStamped()
         pose_msg.header.stamp = msg.header.stamp
         pose_msg.header.frame_id = self.global_frame

@@ -1,8 +1,11 @@
 #!/usr/bin/env python3
-"""fake_localization against hand-made ground truth and odometry, for two robots.
+"""fake_localization against hand-made ground truth and odometry, for four robots.
 
-The test node plays the simulator: for each robot it publishes tf ``odom -> base_footprint``
-(odometry that has drifted from the truth) and ``base_pose_ground_truth`` with the same stamp.
+The test node plays the simulator: for each robot it publishes odometry that has drifted from
+the truth and ``base_pose_ground_truth`` with the same stamp. The odometry goes as tf
+``odom -> base_footprint`` (turtle_0, turtle_1), on the robot's ``odom`` topic alone (turtle_2,
+``~use_odom_topic``), or as both, with the topic naming the wrong frames (turtle_3,
+``~use_odom_topic``: the node must fall back to tf).
 Expected values are written out by hand from the real node's formulas (ros-interfaces.md §2).
 """
 from __future__ import annotations
@@ -13,6 +16,7 @@ import unittest
 from typing import Tuple
 
 import numpy as np
+import rosgraph
 import rospy
 import rostest
 import tf2_ros
@@ -23,10 +27,15 @@ from nimblenav.localization import invert, pose_2d, transform, transform_2d
 from nimblenav.ros.msg_conv import set_pose2d, yaw_to_quaternion
 
 # Ground truth G and odometry odom_T_base per robot (x, y, yaw).
-TRUTH = {"turtle_0": (2.0, 1.0, 0.5), "turtle_1": (-1.0, 3.0, -2.0)}
-ODOM = {"turtle_0": (0.3, -0.1, 0.2), "turtle_1": (1.0, 0.5, 1.0)}
-DELTAS = {"turtle_0": (0.5, -0.25, 0.3), "turtle_1": (0.0, 0.0, 0.0)}
-TOLERANCE = {"turtle_0": 0.2, "turtle_1": 0.1}
+TRUTH = {"turtle_0": (2.0, 1.0, 0.5), "turtle_1": (-1.0, 3.0, -2.0), "turtle_2": (0.5, -1.5, 1.5),
+         "turtle_3": (3.0, 2.0, -0.7)}
+ODOM = {"turtle_0": (0.3, -0.1, 0.2), "turtle_1": (1.0, 0.5, 1.0), "turtle_2": (-0.4, 0.2, -0.3),
+        "turtle_3": (0.6, 0.1, 0.4)}
+DELTAS = {"turtle_0": (0.5, -0.25, 0.3), "turtle_1": (0.0, 0.0, 0.0), "turtle_2": (0.0, 0.0, 0.0),
+          "turtle_3": (0.0, 0.0, 0.0)}
+TOLERANCE = {"turtle_0": 0.2, "turtle_1": 0.1, "turtle_2": 0.1, "turtle_3": 0.1}
+#: How each robot's odometry is sent: tf, the odom topic, or both with the topic's frames wrong.
+ODOM_VIA = {"turtle_0": "tf", "turtle_1": "tf", "turtle_2": "topic", "turtle_3": "both, topic wrong"}
 
 
 def offset(dx: float, dy: float, dyaw: float) -> np.ndarray:
@@ -48,6 +57,7 @@ class FakeLocalizationCheck(unittest.TestCase):
         cls.broadcaster = tf2_ros.TransformBroadcaster()
         cls.gt_pubs = {ns: rospy.Publisher(f"/{ns}/base_pose_ground_truth", Odometry, queue_size=10)
                        for ns in TRUTH}
+        cls.odom_pubs = {ns: rospy.Publisher(f"/{ns}/odom", Odometry, queue_size=10) for ns in TRUTH}
         cls.published = {ns: set() for ns in TRUTH}  # ground-truth stamps sent
         cls.stop = threading.Event()
         cls.thread = threading.Thread(target=cls.play, daemon=True)
@@ -68,7 +78,16 @@ class FakeLocalizationCheck(unittest.TestCase):
                 x, y, yaw = ODOM[ns]
                 t.transform.translation.x, t.transform.translation.y = x, y
                 t.transform.rotation = yaw_to_quaternion(yaw)
-                cls.broadcaster.sendTransform(t)
+                if ODOM_VIA[ns] != "topic":
+                    cls.broadcaster.sendTransform(t)
+                if ODOM_VIA[ns] != "tf":
+                    odom = Odometry()
+                    wrong = ODOM_VIA[ns] != "topic"
+                    odom.header.stamp = stamp
+                    odom.header.frame_id = "odom" if wrong else f"{ns}/odom"
+                    odom.child_frame_id = "base_link" if wrong else f"{ns}/base_footprint"
+                    set_pose2d(odom.pose.pose, x, y, yaw)
+                    cls.odom_pubs[ns].publish(odom)
                 gt = Odometry()
                 gt.header.stamp, gt.header.frame_id = stamp, "/a/leading/slash/is/ignored"
                 set_pose2d(gt.pose.pose, *truth)
@@ -93,6 +112,8 @@ class FakeLocalizationCheck(unittest.TestCase):
             expected = self.expected_estimate(ns) @ invert(transform_2d(*ODOM[ns]))
             tf_msg = self.map_to_odom(ns)
             self.assert_pose(as_pose(tf_msg), pose_2d(expected))
+            if ODOM_VIA[ns] == "topic":
+                continue  # no odom -> base on /tf to chain with; the rest as for the others
             # map -> odom -> base composes to the estimate O.G.
             chain = self.buffer.lookup_transform("map", f"{ns}/base_footprint", rospy.Time(0), rospy.Duration(5))
             self.assert_pose(as_pose(chain), pose_2d(self.expected_estimate(ns)))
@@ -141,6 +162,37 @@ class FakeLocalizationCheck(unittest.TestCase):
         self.assertAlmostEqual(amcl.pose.pose.position.x, P[0], delta=1e-6)
         self.assert_pose(as_pose(self.map_to_odom("turtle_1")), before["turtle_1"])
         self.assertNotAlmostEqual(before["turtle_0"][0], as_pose(self.map_to_odom("turtle_0"))[0], delta=0.1)
+
+    def test_4_odom_topic_replaces_tf_subscription(self) -> None:
+        # turtle_2 built map -> odom without /tf (its odometry is on no tf), and does not listen
+        # there; turtle_3, whose odom topic names other frames, went back to /tf.
+        self.assert_pose(as_pose(self.map_to_odom("turtle_2")),
+                         pose_2d(self.expected_estimate("turtle_2") @ invert(transform_2d(*ODOM["turtle_2"]))))
+        _, subscribers, _ = rosgraph.Master("/fake_localization_check").getSystemState()
+        tf_listeners = dict(subscribers).get("/tf", [])
+        self.assertNotIn("/turtle_2/fake_localization", tf_listeners)
+        self.assertIn("/turtle_3/fake_localization", tf_listeners)
+        self.assertIn("/turtle_0/fake_localization", tf_listeners)
+
+    def test_5_initialpose_with_odom_topic(self) -> None:
+        # initialpose looks up map -> base: from the node's own map -> odom and the odom topic
+        pub = rospy.Publisher("/turtle_2/initialpose", PoseWithCovarianceStamped, queue_size=1, latch=True)
+        P = (-3.0, 1.0, -1.0)
+        msg = PoseWithCovarianceStamped()
+        msg.header.frame_id, msg.header.stamp = "map", rospy.Time.now()
+        set_pose2d(msg.pose.pose, *P)
+        pub.publish(msg)
+        deadline = rospy.Time.now() + rospy.Duration(5.0)
+        got = None
+        while rospy.Time.now() < deadline:
+            got = rospy.wait_for_message("/turtle_2/amcl_pose", PoseWithCovarianceStamped, timeout=5).pose.pose
+            if abs(got.position.x - P[0]) < 1e-6:
+                break
+            rospy.sleep(0.05)
+        self.assertAlmostEqual(got.position.x, P[0], delta=1e-6)
+        self.assertAlmostEqual(got.position.y, P[1], delta=1e-6)
+        self.assert_pose(as_pose(self.map_to_odom("turtle_2")),
+                         pose_2d(transform_2d(*P) @ invert(transform_2d(*ODOM["turtle_2"]))))
 
 
 if __name__ == "__main__":
