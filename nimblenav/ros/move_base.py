@@ -106,12 +106,28 @@ class CostmapROS:
         self.fp_pub = rospy.Publisher(f"~{params.name}/footprint", PolygonStamped, queue_size=1)
         self.timers: List[rospy.Timer] = []
         self._obs_cache: Dict[str, Tuple[LaserScan, Observation]] = {}
+        self._last_publish = -float("inf")
 
     def start(self) -> None:
+        """Costmap2DROS::mapUpdateLoop: update at update_frequency, publish from the same loop.
+
+        One thread, as the real node: under sim time every sleeping rospy thread wakes on each
+        /clock message, so a second timer for publishing would cost a wake-up per tick per costmap.
+        With update_frequency 0 there is no loop, hence no publishing either (as the real node).
+        """
         if self.p.update_frequency > 0:
-            self.timers.append(rospy.Timer(rospy.Duration(1.0 / self.p.update_frequency), self._update))
-        if self.p.publish_frequency > 0:
-            self.timers.append(rospy.Timer(rospy.Duration(1.0 / self.p.publish_frequency), self._publish))
+            self.timers.append(rospy.Timer(rospy.Duration(1.0 / self.p.update_frequency), self._update_loop))
+
+    def _update_loop(self, _event: object = None) -> None:
+        self._update()
+        if self.p.publish_frequency <= 0:
+            return
+        now = rospy.get_time()
+        # a tolerance, since equal rates would otherwise skip every other cycle on rounding; a time
+        # that jumped back (a restarted simulator) must not silence publishing
+        if now - self._last_publish >= 1.0 / self.p.publish_frequency - 1e-6 or now < self._last_publish:
+            self._last_publish = now
+            self._publish()
 
     def on_map(self, msg: OccupancyGrid) -> None:
         """StaticLayer::incomingMap: every new map replaces the last (unless ``first_map_only``).
