@@ -33,6 +33,7 @@ _state: Optional[Tuple[bool, str]] = None  # (enabled, why): decided once per pr
 _warmers: List[Tuple[str, Callable[[], None]]] = []
 #: The modules that hold kernels (each registers its warm-up when imported): what ``main`` compiles.
 KERNEL_MODULES = ("nimblenav.nav.footprint", "nimblenav.nav.dijkstra", "nimblenav.nav.distance_field",
+                  "nimblenav.sim.lidar",
                   "nimblenav.nav.rollout_cost", "nimblenav.nav.planner", "nimblenav.nav.controller")
 
 
