@@ -63,6 +63,7 @@ from std_msgs.msg import UInt32
 from std_srvs.srv import Empty, EmptyResponse
 from tf2_msgs.msg import TFMessage
 
+from nimblenav import compiled
 from nimblenav.fleet import BURGER, Robot, parse_robots
 from nimblenav.ros.msg_conv import msg_to_occupancy_map, set_pose2d, yaw_to_quaternion
 from nimblenav.sim.grid import GridMap
@@ -446,6 +447,9 @@ def main() -> None:
     except ValueError as exc:
         rospy.logfatal("simulator: %s", exc)
         raise SystemExit(1) from exc
+    # load the lidar kernel before the first step, which would otherwise stall the clock for it
+    seconds = compiled.warm_up()
+    rospy.loginfo("simulator: kernels %s, ready in %.2f s", compiled.describe(), seconds)
     # Step in a worker thread: rospy's SIGINT handler runs in the main thread and closes every
     # topic; had it interrupted the loop inside publish(), it would deadlock on that topic's lock.
     threading.Thread(target=node.run, name="simulator_loop", daemon=True).start()
