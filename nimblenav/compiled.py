@@ -34,6 +34,7 @@ _warmers: List[Tuple[str, Callable[[], None]]] = []
 #: The modules that hold kernels (each registers its warm-up when imported): what ``main`` compiles.
 KERNEL_MODULES = ("nimblenav.nav.footprint", "nimblenav.nav.dijkstra", "nimblenav.nav.distance_field",
                   "nimblenav.sim.lidar",
+                  "nimblenav.nav.costmap",
                   "nimblenav.nav.rollout_cost", "nimblenav.nav.planner", "nimblenav.nav.controller")
 
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from typing import List, Sequence
 
 import numpy as np
 import pytest
@@ -304,3 +305,172 @@ def test_a_new_map_of_the_same_geometry_keeps_the_obstacle_marks() -> None:
     assert not cm.set_static_map(walled.ravel(), 60, 40, 0.05, (0.0, 0.0))
     assert cm.cost_at(50.5 * 0.05, 30.5 * 0.05) == LETHAL_OBSTACLE
     assert cm.cost_at(1.0, 1.0) == LETHAL_OBSTACLE
+
+
+# ---------------------------------------------------------------------- skipping unchanged cells (issue 18)
+def _random_static_map(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
+    """Border walls, a few blocks (lethal, unknown or mid-cost), and scattered lethal and unknown cells."""
+    occ = np.zeros((h, w), np.int8)
+    occ[:2, :] = occ[-2:, :] = occ[:, :2] = occ[:, -2:] = 100
+    for _ in range(int(rng.integers(2, 8))):
+        r, c = int(rng.integers(0, h)), int(rng.integers(0, w))
+        occ[r:r + int(rng.integers(1, 6)), c:c + int(rng.integers(1, 6))] = rng.choice([100, -1, 50])
+    occ[rng.random((h, w)) < 0.01] = 100
+    occ[rng.random((h, w)) < 0.01] = -1
+    return occ
+
+
+def _random_params(rng: np.random.Generator, rolling: bool) -> CostmapParams:
+    """Either costmap kind with random layers and options (no inflation, zero radius, unknown handling)."""
+    p = CostmapParams(name="local_costmap" if rolling else "global_costmap", rolling_window=rolling,
+                      width=float(rng.choice([1.5, 2.0, 2.5])), height=float(rng.choice([1.5, 2.0])), resolution=0.05,
+                      static_layer=bool(not rolling or rng.random() < 0.5),
+                      inflation_radius=float(rng.choice([0.0, 0.12, 0.3, 0.55])),
+                      cost_scaling_factor=float(rng.choice([3.0, 10.0])), robot_radius=0.1)
+    p.inflation_layer = bool(rng.random() < 0.85)
+    p.inflate_unknown = bool(rng.random() < 0.3)
+    p.track_unknown_space = bool(rng.random() < 0.7)
+    p.obstacle_track_unknown_space = bool(rng.random() < 0.3)
+    p.trinary_costmap = bool(rng.random() < 0.7)
+    if rng.random() < 0.5:
+        p.footprint = [(-0.1, -0.08), (-0.1, 0.08), (0.06, 0.08), (0.06, -0.08)]
+    return p
+
+
+def _random_scan(rng: np.random.Generator, pose: Sequence[float]) -> Observation:
+    """Up to 120 beams: short and long (past raytrace_range), some of zero length, some on cell corners."""
+    n = int(rng.integers(0, 120))
+    ang = rng.uniform(-math.pi, math.pi, n)
+    r = np.where(rng.random(n) < 0.2, rng.uniform(2.0, 5.0, n), rng.uniform(0.0, 1.6, n))
+    r[rng.random(n) < 0.05] = 0.0
+    pts = np.column_stack((pose[0] + r * np.cos(ang), pose[1] + r * np.sin(ang)))
+    if rng.random() < 0.3:
+        pts = np.round(pts * 20) / 20
+    return Observation((pose[0], pose[1]), pts, 0.0, marking=bool(rng.random() < 0.9),
+                       clearing=bool(rng.random() < 0.9), obstacle_range=float(rng.choice([1.0, 2.5])),
+                       raytrace_range=float(rng.choice([1.2, 3.0])))
+
+
+class _Twins:
+    """The costmap under test (``skip_unchanged``) and its reference, driven through the same calls."""
+
+    def __init__(self, rng: np.random.Generator, rolling: bool) -> None:
+        self.rng = rng
+        self.p = _random_params(rng, rolling)
+        self.maps = (Costmap(self.p), Costmap(self.p, skip_unchanged=False))
+        big = not rolling and rng.random() < 0.5  # larger than the sensor's reach: regions inside the grid
+        self.sizes = (30, 130 if big else 60)
+        self.new_map(geometry=True)
+
+    def new_map(self, geometry: bool) -> None:
+        if geometry:
+            h, w = (int(self.rng.integers(*self.sizes)) for _ in range(2))
+            self.geometry = (w, h, 0.05, (float(self.rng.uniform(-1, 0)), float(self.rng.uniform(-1, 0))))
+        w, h = self.geometry[:2]
+        if self.p.static_layer:
+            occ = _random_static_map(self.rng, h, w).ravel()
+            for m in self.maps:
+                m.set_static_map(occ, *self.geometry)
+
+    def both(self, method: str, *args: object) -> None:
+        for m in self.maps:
+            getattr(m, method)(*args)
+
+    def mark_by_hand(self) -> None:
+        """Obstacle cells written directly (as some tests and tools do), then left to the next update."""
+        m = self.maps[0]
+        r, c = int(self.rng.integers(0, m.height)), int(self.rng.integers(0, m.width))
+        value = int(self.rng.choice([LETHAL_OBSTACLE, 0, 120]))
+        for m in self.maps:
+            m.obstacles[r:r + 3, c:c + 3] = value
+            m.touched[r:r + 3, c:c + 3] = True
+
+    def event(self, pose: Sequence[float]) -> str:
+        """Now and then something besides an update: a new map, reset, clear_outside, hand marks, update_full."""
+        u = self.rng.random()
+        if u < 0.05 and self.p.static_layer:
+            self.new_map(geometry=u < 0.02)
+            return "new map"
+        if u < 0.07:
+            self.both("reset_layers")
+            return "reset_layers"
+        if u < 0.10:
+            self.both("clear_outside", pose[0], pose[1], float(self.rng.uniform(0.2, 3.0)))
+            return "clear_outside"
+        if u < 0.17:
+            self.mark_by_hand()
+            return "marks by hand"
+        if u < 0.18:
+            self.both("update_full")
+            return "update_full"
+        return "update"
+
+
+def _walk(rng: np.random.Generator, pose: List[float]) -> None:
+    """Still (30 %), a small step (60 %), or a jump (which may leave the rolling window behind)."""
+    u = rng.random()
+    if u < 0.3:
+        return
+    scale = 0.03 if u < 0.9 else 1.0
+    pose[0] += float(rng.normal(0, scale))
+    pose[1] += float(rng.normal(0, scale))
+    pose[2] += float(rng.normal(0, 0.2))
+
+
+@pytest.mark.parametrize("rolling", [False, True])
+@pytest.mark.parametrize("seed", range(12))
+def test_skipping_unchanged_cells_gives_the_same_costs(seed: int, rolling: bool,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Long random sequences (moving robot, new scans or the last one re-applied, maps replaced, with
+    and without a new size, reset_layers, clear_outside, marks by hand): every cost and obstacle the
+    same as the reference's, which recomputes its whole region each update. And cells were skipped."""
+    from nimblenav.nav import costmap as cmod
+
+    inflated = {True: 0, False: 0}  # cells inflated by update(), by skip_unchanged
+    updating: List[bool] = []
+    real_inflate = cmod.inflate
+
+    def counting_inflate(base: np.ndarray, *args: object, **kw: object) -> np.ndarray:
+        if updating:
+            inflated[updating[0]] += base.size
+        return real_inflate(base, *args, **kw)
+
+    monkeypatch.setattr(cmod, "inflate", counting_inflate)
+    rng = np.random.default_rng(1000 + seed)
+    twins = _Twins(rng, rolling)
+    pose = [twins.maps[0].origin[0] + 0.6, twins.maps[0].origin[1] + 0.6, 0.0]
+    observations: List[Observation] = []
+    for step in range(100):
+        _walk(rng, pose)
+        if rng.random() < 0.5:  # else the last scan again, the same objects, as move_base re-applies it
+            observations = [_random_scan(rng, pose) for _ in range(int(rng.integers(0, 3)))]
+        what = twins.event(pose)
+        for m in twins.maps:
+            updating[:] = [m.skip_unchanged]
+            m.observations = list(observations)
+            m.update(tuple(pose))
+        updating.clear()
+        got, want = twins.maps
+        assert np.array_equal(got.obstacles, want.obstacles), (step, what)
+        assert np.array_equal(got.costs, want.costs), (step, what, np.argwhere(got.costs != want.costs)[:5])
+    if twins.p.inflation_layer:
+        assert inflated[True] < 0.8 * inflated[False], inflated  # the skipping did skip
+
+
+@pytest.mark.parametrize("inflation_radius", [0.0, 0.3, 0.52])
+def test_changes_beside_the_updated_region_are_caught_up_when_the_region_gets_there(inflation_radius: float) -> None:
+    """A robot without a scan updates only around itself, going right and coming back; obstacle cells
+    marked by hand beside it, just outside that region, change costs the region leaves alone (costs
+    computed on the way there among them) until it gets there: then every cost must be the
+    reference's, those farther away than the padding around the region reaches included."""
+    rng = np.random.default_rng(5)
+    p = CostmapParams(name="global_costmap", width=6.0, height=1.5, resolution=0.05, inflation_radius=inflation_radius,
+                      cost_scaling_factor=3.0, robot_radius=0.1)
+    got, want = Costmap(p), Costmap(p, skip_unchanged=False)
+    for step, col in enumerate(list(range(10, 100)) + list(range(100, 10, -1))):
+        row, beside = int(rng.integers(0, 30)), col + int(rng.choice([-1, 1])) * int(rng.integers(8, 30))
+        for m in (got, want):
+            if step % 5 == 0 and 0 <= beside < m.width:
+                m.obstacles[row, beside] = LETHAL_OBSTACLE
+            m.update((col * 0.05, 0.75, 0.0))
+        assert np.array_equal(got.costs, want.costs), step
