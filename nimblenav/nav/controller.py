@@ -1,12 +1,17 @@
 """TrajectoryPlannerROS-like local controller (base_local_planner, dwa: true) in numpy (ROS-free).
 
 Its hot loops are compiled with numba where it is installed (issue 18, :mod:`nimblenav.compiled`;
-``NIMBLENAV_NUMBA=0`` for the numpy path): the distance fields (``distance_field``), the arcs'
-positions and the rollout scoring (``rollout_cost``: each rollout's footprint checks up to its
-first illegal pose). Both paths choose bit for bit the same commands (tested over a serpentine
-drive). A cycle (bench/controller.py, medians on a shared, loaded 2-core AMD EPYC, AVX2): about
-2.3 ms compiled against 7.4 ms numpy from rest, 2.8 against 8.3 ms moving; scaled to the
-numpy path's 4.4 ms on a quiet machine, about 1.4 ms compiled.
+``NIMBLENAV_NUMBA=0`` for the numpy path): the distance fields (``distance_field``) and their step
+costs and seeds (``_plan_field_inputs``, one pass), the plan's pruning (``_prune_index``), and the
+rollouts (``rollout_cost.Rollouts``: the forward and the in-place samples in one pass that
+generates every arc and reads its centre cells, each repeated sample once; the footprints, nine
+tenths of the work, checked only for the rollouts a choice needs, cheapest first, as bounded by
+their centre cells). Both paths choose bit for bit the same commands (tested over a serpentine
+drive and random cycles). A cycle (bench/controller.py, medians of 50 on a shared 2-core AMD
+EPYC, AVX2, the bucket-queue distance fields in both): about 0.6 ms compiled from rest and moving,
+against 2.1 and 2.5 ms when every rollout's footprints were checked; the numpy path about 6 and
+7 ms. One robot of bench/fleet.py's room (move_base's work offline, 300 cycles): about 0.8 ms of
+CPU a control cycle against 2.5 ms.
 
 Each cycle, as base_local_planner's TrajectoryPlanner does:
 
@@ -40,17 +45,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import List, Optional, Tuple
+from typing import Dict, Iterable, List, Optional, Tuple
 
 import numpy as np
 
-from nimblenav.compiled import enabled
+from nimblenav.compiled import enabled, jit, register_warm_up
 from nimblenav.nav import footprint as fpk
 from nimblenav.nav.costmap import INSCRIBED_INFLATED_OBSTACLE, Costmap, inflation_cost
 from nimblenav.nav.distance_field import distance_fields
 from nimblenav.nav.geometry import Pose2D, shortest_angular_distance
 from nimblenav.nav.params import TrajectoryPlannerParams
-from nimblenav.nav.rollout_cost import arc_positions, rollout_terms
+from nimblenav.nav.rollout_cost import Rollouts, arc_positions, rollout_terms
 
 STOPPED_VEL = 1e-2  # base_local_planner's rot/trans stopped velocity
 # step cost (cells) of the distance fields where the footprint's sides would not clear (see _step_costs)
@@ -94,11 +99,27 @@ def _body(costmap: Costmap) -> np.ndarray:
     return fpk.unpad(costmap.footprint, float(getattr(costmap.params, "footprint_padding", 0.0)))
 
 
+_thresholds: Dict[Tuple[bytes, float, float, float, bool], Optional[int]] = {}
+
+
 def _side_band_threshold(costmap: Costmap) -> Optional[int]:
     """Inflation cost at the footprint's half-width (its largest ``|y|``), or None if no wider than inscribed.
 
-    A cell at least this costly is closer to an obstacle than the robot's sides reach.
+    A cell at least this costly is closer to an obstacle than the robot's sides reach. Kept per
+    footprint and inflation parameters (a cycle's numpy calls on one value cost more than the fields' glue).
     """
+    fp = np.ascontiguousarray(costmap.footprint, dtype=float)
+    key = (fp.tobytes(), float(costmap.resolution), float(costmap.inscribed_radius),
+           float(costmap.params.cost_scaling_factor), bool(costmap.params.inflation_layer))
+    if key not in _thresholds:
+        if len(_thresholds) >= 64:  # a bound, in case footprints keep changing
+            _thresholds.clear()
+        _thresholds[key] = _side_band_threshold_of(costmap)
+    return _thresholds[key]
+
+
+def _side_band_threshold_of(costmap: Costmap) -> Optional[int]:
+    """``_side_band_threshold`` computed."""
     fp = costmap.footprint
     if len(fp) < 3 or not costmap.params.inflation_layer:
         return None
@@ -129,6 +150,57 @@ def _trimmed(traj: np.ndarray) -> np.ndarray:
     return traj[_distinct(traj[None])[0]] if len(traj) > 1 else traj
 
 
+class _Scored:
+    """One set of samples' rollouts, scored: the numpy path's padded (K, N, 3) ``trajs`` and their
+    ``_score`` costs, or the compiled ``Rollouts`` (samples ``first`` ... ``first + size - 1`` of
+    its), whose costs are worked out only as far as a choice needs them."""
+
+    def __init__(self, costs: Optional[np.ndarray] = None, trajs: Optional[np.ndarray] = None,
+                 rollouts: Optional[Rollouts] = None, first: int = 0, size: int = 0) -> None:
+        self._costs, self._trajs = costs, trajs
+        self._rollouts, self._first, self._size = rollouts, first, size
+
+    def order(self) -> Iterable[int]:
+        """The legal rollouts, cheapest first (ties: the lower index first, as a stable argsort)."""
+        if self._rollouts is not None:
+            return (k - self._first for k in self._rollouts.cheapest(self._first, self._first + self._size))
+        assert self._costs is not None
+        legal = np.nonzero(self._costs >= 0)[0]
+        return (int(i) for i in legal[np.argsort(self._costs[legal], kind="stable")])
+
+    def cost(self, i: int) -> float:
+        """Rollout i's cost: -1 illegal, -2 impossible, else the weighted sum."""
+        if self._rollouts is not None:
+            return self._rollouts.cost(self._first + i)
+        assert self._costs is not None
+        return float(self._costs[i])
+
+    def may_cost_at_most(self, i: int, best: Optional[float]) -> bool:
+        """False where rollout i surely is not legal or costs more than ``best`` (None: no bound).
+
+        The compiled rollouts tell it without checking the footprints; then ``cost`` decides.
+        """
+        if self._rollouts is not None:
+            return self._rollouts.may_cost_at_most(self._first + i, best)
+        c = self.cost(i)
+        return c >= 0 and (best is None or c <= best)
+
+    def poses(self, i: int) -> np.ndarray:
+        """Rollout i's poses (padded or not: ``_trimmed`` gives the same trajectory of both)."""
+        if self._rollouts is not None:
+            return self._rollouts.poses(self._first + i)
+        assert self._trajs is not None
+        return self._trajs[i]
+
+    def end(self, i: int) -> Tuple[float, float, float]:
+        """Rollout i's last pose (of a legal rollout)."""
+        if self._rollouts is not None:
+            return self._rollouts.end(self._first + i)
+        assert self._trajs is not None
+        ex, ey, eth = self._trajs[i, -1]
+        return float(ex), float(ey), float(eth)
+
+
 def _sign(v: float) -> float:
     return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
@@ -139,6 +211,72 @@ def transform_poses(tf: Pose2D, poses: np.ndarray) -> np.ndarray:
     c, s = math.cos(tf[2]), math.sin(tf[2])
     return np.column_stack((tf[0] + c * poses[:, 0] - s * poses[:, 1], tf[1] + s * poses[:, 0] + c * poses[:, 1],
                             poses[:, 2] + tf[2]))
+
+
+@jit
+def _prune_index(plan: np.ndarray, rx: float, ry: float) -> int:  # pragma: no cover - compiled (twin tested)
+    """``TrajectoryPlanner._prune``'s cut: the nearest point to ``(rx, ry)`` within the first run of
+    points inside 1 m (the first of equals, as ``argmin``), -1 if no point is inside 1 m."""
+    n = plan.shape[0]
+    k, best = -1, 0.0
+    for i in range(n):
+        dx, dy = plan[i, 0] - rx, plan[i, 1] - ry
+        d2 = dx * dx + dy * dy  # numpy's ``** 2`` of a float array is its square, x * x
+        if d2 < 1.0:
+            if k < 0 or d2 < best:
+                k, best = i, d2
+        elif k >= 0:
+            break  # the end of the first run
+    return k
+
+
+@jit
+def _plan_field_inputs(plan: np.ndarray, ox: float, oy: float, res: float, costs: np.ndarray, threshold: int,
+                       weights: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """``_plan_fields``' inputs to the distance fields, compiled: ``weights`` written, the seeds returned.
+
+    ``weights`` as ``_step_costs`` (inf blocked, ``SIDE_BAND_WEIGHT`` in the side band of costs >=
+    ``threshold``, -1 for none, else 1); returns the plan's cells ``(row, col)`` in the window,
+    each once, in ``np.unique``'s order (row-major), those in the side band left out unless every
+    one is in it, and the local goal's cell (that of the last point inside) as a (1, 2) array:
+    both (0, 2) where no point is inside. ``plan`` (N, >= 2) in the costmap frame; cells by
+    ``Costmap.world_to_cells`` (a division by the resolution).
+    """
+    h, w = costs.shape
+    band = np.zeros(h * w, np.bool_)
+    for r in range(h):
+        for c in range(w):
+            v = costs[r, c]
+            if v >= INSCRIBED_INFLATED_OBSTACLE:
+                weights[r, c] = np.inf
+            elif 0 <= threshold <= v:
+                weights[r, c] = SIDE_BAND_WEIGHT
+                band[r * w + c] = True
+            else:
+                weights[r, c] = 1.0
+    on_plan = np.zeros(h * w, np.bool_)
+    last = -1
+    for i in range(plan.shape[0]):
+        mx, my = int(np.floor((plan[i, 0] - ox) / res)), int(np.floor((plan[i, 1] - oy) / res))
+        if 0 <= mx < w and 0 <= my < h:
+            on_plan[my * w + mx] = True
+            last = my * w + mx
+    if last < 0:
+        return np.zeros((0, 2), np.int64), np.zeros((0, 2), np.int64)
+    count = roomy = 0
+    for u in range(h * w):
+        if on_plan[u]:
+            count += 1
+            roomy += 0 if band[u] else 1
+    cells = np.empty((roomy if roomy > 0 else count, 2), np.int64)
+    n = 0
+    for u in range(h * w):
+        if on_plan[u] and (roomy == 0 or not band[u]):
+            cells[n, 0], cells[n, 1] = u // w, u % w
+            n += 1
+    goal = np.empty((1, 2), np.int64)
+    goal[0, 0], goal[0, 1] = last // w, last % w
+    return cells, goal
 
 
 class TrajectoryPlanner:
@@ -157,6 +295,7 @@ class TrajectoryPlanner:
         self.prev_xy = (0.0, 0.0)
         self._check_fp: Optional[np.ndarray] = None  # footprint the rollouts are checked with (None: padded)
         self._grid: Optional[np.ndarray] = None  # this cycle's padded costs (padded once a cycle)
+        self._grid_buffer: Optional[np.ndarray] = None  # where they are padded into, cycle after cycle
 
     def set_plan(self, plan: np.ndarray) -> bool:
         """Take a new global plan (N, 3) in the global frame; clears the goal latch (setPlan)."""
@@ -174,6 +313,11 @@ class TrajectoryPlanner:
         """Drop the plan up to the point nearest the robot among the leading points (prunePlan)."""
         plan = self.global_plan
         if len(plan) < 2:
+            return
+        if enabled():
+            k = _prune_index(np.ascontiguousarray(plan), float(robot_global[0]), float(robot_global[1]))
+            if k >= 0:
+                self.global_plan = plan[k:]
             return
         d2 = (plan[:, 0] - robot_global[0]) ** 2 + (plan[:, 1] - robot_global[1]) ** 2
         near = np.nonzero(d2 < 1.0)[0]
@@ -386,9 +530,9 @@ class TrajectoryPlanner:
         return illegal, impossible, occ, pd[:, -1], gd[:, -1]
 
     def _pick_avoiding_dead_ends(self, costmap: Costmap, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray,
-                                 costs: np.ndarray) -> Optional[int]:
-        """Index of the cheapest legal rollout, skipping slow ones whose arc, continued to
-        ``heading_lookahead`` metres, collides (None if none is legal).
+                                 order: Iterable[int]) -> Optional[int]:
+        """Index of the cheapest legal rollout (``order``: the legal ones, cheapest first), skipping
+        slow ones whose arc, continued to ``heading_lookahead`` metres, collides (None if none is legal).
 
         Deliberate difference from TrajectoryPlanner: at ``min_vel_x`` a 1.5 s rollout covers a few
         centimetres, so beside a wall tip in a narrow corridor the cheapest one creeps into a pose
@@ -399,11 +543,10 @@ class TrajectoryPlanner:
         them all, at a fraction of the cost: usually the cheapest is fast and needs no check).
         """
         p = self.params
-        legal = np.nonzero(costs >= 0)[0]
-        if len(legal) == 0:
-            return None
-        order = legal[np.argsort(costs[legal], kind="stable")]  # ties: lowest index, as argmin
+        cheapest = None
         for i in order:
+            if cheapest is None:
+                cheapest = i
             if not (vxs[i] > 0 and vxs[i] * p.sim_time < p.heading_lookahead):
                 return int(i)
             t = round(p.heading_lookahead / float(vxs[i]), 3)
@@ -412,7 +555,7 @@ class TrajectoryPlanner:
             traj = traj[int(len(traj) * p.sim_time / t):]
             if not (footprint_cost(costmap, traj, self._check_fp, self._grid) < 0).any():
                 return int(i)
-        return int(order[0])
+        return cheapest
 
     def _best_trajectory(self, costmap: Costmap, robot: Pose2D, vx: float, vth: float, plan: np.ndarray,
                          dist_goal: float) -> ControlResult:
@@ -428,15 +571,18 @@ class TrajectoryPlanner:
         # rollouts are then checked with the unpadded body (the padding is the margin being used
         # up): a motion that keeps the body clear is legal. If the body itself touches, nothing is.
         self._check_fp = None
-        self._grid = fpk.padded_grid(costmap.costs)
+        self._grid = self._grid_buffer = fpk.padded_grid(costmap.costs, out=self._grid_buffer)
         if footprint_cost(costmap, np.array([robot]), grid=self._grid)[0] < 0:
             self._check_fp = _body(costmap)
         vx_s, vth_s, min_vth, max_vth = self._velocity_window(vx, vth, dist_goal)
-        best_cost, best = -1.0, None
         # while escaping TrajectoryPlanner tries no forward motion, only the rotations
-        if not self.escaping:
-            best_cost, best = self._best_forward(costmap, robot, vx_s, vth_s, path_f, goal_f)
-        best_cost, best = self._best_rotation(costmap, robot, min_vth, max_vth, path_f, goal_f, best_cost, best)
+        forward = None if self.escaping else self._forward_samples(vx_s, vth_s)
+        rot, rot_lim, dvth = self._rotation_samples(min_vth, max_vth)
+        scored_forward, scored_rot = self._score_samples(costmap, robot, forward, rot_lim, path_f, goal_f)
+        best_cost, best = -1.0, None
+        if forward is not None and scored_forward is not None:
+            best_cost, best = self._best_forward(costmap, robot, forward, scored_forward)
+        best_cost, best = self._best_rotation(costmap, rot, rot_lim, dvth, scored_rot, goal_f, best_cost, best)
         if best is not None:
             self._guard_rotation(robot, best[0], best[1])
             self._reset_oscillation_flags(robot)
@@ -444,7 +590,21 @@ class TrajectoryPlanner:
         return self._back_up(costmap, robot, plan, path_f, goal_f)
 
     def _plan_fields(self, costmap: Costmap, plan: np.ndarray) -> Optional[Tuple[np.ndarray, np.ndarray]]:
-        """MapGrid's distance fields from the plan cells and from the local goal (None: no plan cell inside)."""
+        """MapGrid's distance fields from the plan cells and from the local goal (None: no plan cell inside).
+
+        Compiled: the step costs and the seeds in one pass (``_plan_field_inputs``), the same arrays.
+        """
+        if enabled():
+            threshold = _side_band_threshold(costmap)
+            weights = np.empty(costmap.costs.shape)
+            cells, goal = _plan_field_inputs(np.ascontiguousarray(plan, dtype=float), float(costmap.origin[0]),
+                                             float(costmap.origin[1]), float(costmap.resolution),
+                                             np.ascontiguousarray(costmap.costs),
+                                             -1 if threshold is None else int(threshold), weights)
+            if len(goal) == 0:
+                return None
+            path_f, goal_f = self._distance_fields(weights, cells, goal)
+            return path_f, goal_f
         mx, my, inside = costmap.world_to_cells(plan[:, :2])
         if not inside.any():
             return None
@@ -484,49 +644,99 @@ class TrajectoryPlanner:
         vth_s = np.linspace(min_vth, max_vth, p.vtheta_samples) if p.vtheta_samples > 1 else np.array([min_vth])
         return vx_s, vth_s, min_vth, max_vth
 
-    def _best_forward(self, costmap: Costmap, robot: Pose2D, vx_s: np.ndarray, vth_s: np.ndarray,
-                      path_f: np.ndarray, goal_f: np.ndarray) -> Tuple[float, Optional[_Choice]]:
-        """The best forward rollout (cost -1 and None where none is legal)."""
-        # the straight rollout first, then the turning ones, for every speed (createTrajectories order)
+    def _forward_samples(self, vx_s: np.ndarray, vth_s: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """The forward (vx, vth) samples: the straight one first, then the turning ones, for every
+        speed (createTrajectories' order)."""
         vxs = np.repeat(vx_s, len(vth_s) + 1)
         vths = np.tile(np.concatenate(([0.0], vth_s)), len(vx_s))
-        trajs = self._rollout(robot, vxs, vths)
-        costs = self._score(costmap, trajs, path_f, goal_f)
-        i = self._pick_avoiding_dead_ends(costmap, robot, vxs, vths, costs)
+        return vxs, vths
+
+    def _rotation_samples(self, min_vth: float, max_vth: float) -> Tuple[np.ndarray, np.ndarray, float]:
+        """The in-place rotations: the sampled rates, the rates driven (at least min_in_place_vel_theta)
+        and the sampling step."""
+        p = self.params
+        dvth = (max_vth - min_vth) / max(1, p.vtheta_samples - 1)
+        rot = np.array([min_vth + i * dvth for i in range(p.vtheta_samples)])
+        rot_lim = np.where(rot > 0, np.maximum(rot, p.min_in_place_vel_theta),
+                           np.minimum(rot, -p.min_in_place_vel_theta))
+        return rot, rot_lim, dvth
+
+    def _score_samples(self, costmap: Costmap, robot: Pose2D, forward: Optional[Tuple[np.ndarray, np.ndarray]],
+                       rot_lim: np.ndarray, path_f: np.ndarray,
+                       goal_f: np.ndarray) -> Tuple[Optional[_Scored], _Scored]:
+        """The forward samples' rollouts (None: none) and the in-place rotations' (rates ``rot_lim``), scored.
+
+        Compiled: both sets in one ``Rollouts`` (no padding, repeated samples rolled out once, a
+        rollout's footprints checked only where a choice needs its cost); else ``_rollout`` and
+        ``_score`` per set. The same costs and poses either way.
+        """
+        still = np.zeros(len(rot_lim))
+        if not enabled():
+            scored_forward = None
+            if forward is not None:
+                trajs = self._rollout(robot, forward[0], forward[1])
+                scored_forward = _Scored(self._score(costmap, trajs, path_f, goal_f), trajs)
+            rtrajs = self._rollout(robot, still, rot_lim)
+            return scored_forward, _Scored(self._score(costmap, rtrajs, path_f, goal_f), rtrajs)
+        if forward is None:
+            rollouts = self._rollouts(costmap, robot, still, rot_lim, path_f, goal_f)
+            return None, _Scored(rollouts=rollouts, size=len(rot_lim))
+        rollouts = self._rollouts(costmap, robot, np.concatenate((forward[0], still)),
+                                  np.concatenate((forward[1], rot_lim)), path_f, goal_f)
+        k = len(forward[0])
+        return (_Scored(rollouts=rollouts, size=k),
+                _Scored(rollouts=rollouts, first=k, size=len(rot_lim)))
+
+    def _rollouts(self, costmap: Costmap, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray, path_f: np.ndarray,
+                  goal_f: np.ndarray) -> Rollouts:
+        """``rollout_cost.Rollouts`` with this cycle's footprint, padded costs and the cost's weights."""
+        p = self.params
+        scale = costmap.resolution if p.meter_scoring else 1.0
+        fp = costmap.footprint if self._check_fp is None else self._check_fp
+        grid = self._grid if self._grid is not None else fpk.padded_grid(costmap.costs)
+        return Rollouts(grid, costmap.costs, costmap.origin, costmap.resolution, robot, vxs, vths,
+                        (p.sim_time, p.sim_granularity, p.angular_sim_granularity), fp, path_f, goal_f,
+                        (p.path_distance_bias * scale, p.goal_distance_bias * scale, p.occdist_scale))
+
+    def _best_forward(self, costmap: Costmap, robot: Pose2D, forward: Tuple[np.ndarray, np.ndarray],
+                      scored: _Scored) -> Tuple[float, Optional[_Choice]]:
+        """The best forward rollout (cost -1 and None where none is legal)."""
+        vxs, vths = forward
+        i = self._pick_avoiding_dead_ends(costmap, robot, vxs, vths, scored.order())
         if i is None:
             return -1.0, None
-        return float(costs[i]), (float(vxs[i]), float(vths[i]), _trimmed(trajs[i]))
+        return scored.cost(i), (float(vxs[i]), float(vths[i]), _trimmed(scored.poses(i)))
 
-    def _best_rotation(self, costmap: Costmap, robot: Pose2D, min_vth: float, max_vth: float,
-                       path_f: np.ndarray, goal_f: np.ndarray, best_cost: float,
+    def _best_rotation(self, costmap: Costmap, rot: np.ndarray, rot_lim: np.ndarray, dvth: float,
+                       scored: _Scored, goal_f: np.ndarray, best_cost: float,
                        best: Optional[_Choice]) -> Tuple[float, Optional[_Choice]]:
         """In-place rotations, preferring the one that ends facing the goal (heading_lookahead).
 
         A rotation replaces ``best`` only where it costs no more; returns the (cost, choice) kept.
         """
         p = self.params
-        dvth = (max_vth - min_vth) / max(1, p.vtheta_samples - 1)
-        rot = np.array([min_vth + i * dvth for i in range(p.vtheta_samples)])
-        rot_lim = np.where(rot > 0, np.maximum(rot, p.min_in_place_vel_theta),
-                           np.minimum(rot, -p.min_in_place_vel_theta))
-        rtrajs = self._rollout(robot, np.zeros(len(rot)), rot_lim)
-        rcosts = self._score(costmap, rtrajs, path_f, goal_f)
         heading_dist = math.inf
+        # TrajectoryPlanner's conditions, the cheap ones first (all must hold, and only the choice
+        # changes the state), so the compiled rollouts check few rotations' footprints
         for i in range(len(rot)):
-            if rcosts[i] < 0 or not (rot[i] > dvth or rot[i] < -dvth):
+            if not (rot[i] > dvth or rot[i] < -dvth):
                 continue
-            if not (best is None or rcosts[i] <= best_cost):
+            if not scored.may_cost_at_most(i, None if best is None else best_cost):
                 continue
-            ex, ey, eth = rtrajs[i, -1]
+            ex, ey, eth = scored.end(i)
             cell = costmap.world_to_map(ex + p.heading_lookahead * math.cos(eth),
                                         ey + p.heading_lookahead * math.sin(eth))
             if cell is None:
                 continue
             ahead = float(goal_f[cell[1], cell[0]])
             allowed = (rot[i] < 0 and not self.stuck_left) or (rot[i] > 0 and not self.stuck_right)
-            if ahead < heading_dist and allowed:
-                heading_dist = ahead
-                best_cost, best = float(rcosts[i]), (0.0, float(rot_lim[i]), _trimmed(rtrajs[i]))
+            if not (ahead < heading_dist and allowed):
+                continue
+            cost = scored.cost(i)
+            if cost < 0 or not (best is None or cost <= best_cost):
+                continue
+            heading_dist = ahead
+            best_cost, best = cost, (0.0, float(rot_lim[i]), _trimmed(scored.poses(i)))
         return best_cost, best
 
     def _guard_rotation(self, robot: Pose2D, vx: float, vth: float) -> None:
@@ -571,3 +781,13 @@ class TrajectoryPlanner:
             self.escaping = True
             self.escape_origin = robot
         return ControlResult(ok=True, vx=p.escape_vel, vth=0.0, trajectory=btraj[0], local_plan=plan)
+
+
+def _warm_up() -> None:
+    """Compile (or load) the controller's own kernels on the argument types its cycle passes."""
+    plan = np.zeros((2, 3))
+    _prune_index(plan, 0.0, 0.0)
+    _plan_field_inputs(plan, 0.0, 0.0, 0.05, np.zeros((2, 2), np.uint8), -1, np.empty((2, 2)))
+
+
+register_warm_up("controller.plan_glue", _warm_up)

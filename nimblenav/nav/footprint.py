@@ -22,9 +22,12 @@ slower). Plain array code, one pass per step.
 
 Compiled (issue 18, :mod:`nimblenav.compiled`): a polygon's ``footprint_cost`` runs
 ``pose_outline_cost`` per pose, the same float operations in the same order on numpy's cosines
-and sines (identical costs, tested), stopping at a pose's first lethal or unknown cell. Speed
-(bench/controller.py, 20 000 poses, padded Burger; medians on a shared 2-core AMD EPYC, AVX2):
-about 6.6 ms compiled against 19 ms for the numpy path; the circle stays numpy.
+and sines (identical costs, tested), stopping at a pose's first lethal or unknown cell; the
+corner cell of each outline step is picked without a branch on the step's direction (those
+mispredicted half the time). Speed (bench/controller.py, 20 000 poses, padded Burger; medians on a
+shared 2-core AMD EPYC, AVX2): about 4.2 ms compiled (6.6 ms with the branch) against 19 ms for
+the numpy path; the circle stays numpy. The poses the controller's rollouts check: about 220 ns
+a pose, 290 ns with the branch.
 ``footprint_cells`` (the obstacle layer's clearing, every costmap update) runs
 ``_footprint_cells_kernel``: the same cells in the same order, duplicates included (tested), for a
 polygon or a circle's 16-gon. Padded Burger at 0.05 m, medians on the same machine: about 15 us a
@@ -42,7 +45,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from typing import Optional, Sequence, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -105,6 +108,32 @@ def outline_points(footprint: np.ndarray, spacing: float) -> np.ndarray:
     """
     fp = np.ascontiguousarray(footprint, dtype=float).reshape(-1, 2)
     return _closed_outline(fp.tobytes(), float(spacing))
+
+
+_outlines_in_cells: Dict[Tuple[bytes, float], Tuple[np.ndarray, np.ndarray]] = {}
+
+
+def outline_in_cells(footprint: np.ndarray, resolution: float) -> Tuple[np.ndarray, np.ndarray]:
+    """The closed outline's x and y in cells (``pose_outline_cost``'s ``ux``, ``uy``; empty for a circle).
+
+    ``outline_points`` over the resolution, kept per polygon and resolution: the controller asks
+    for the same one or two every cycle. (Writable arrays, not read-only ones: numba types those
+    apart and would compile its kernels again for them.)
+    """
+    fp = np.ascontiguousarray(footprint, dtype=float).reshape(-1, 2)
+    key = (fp.tobytes(), float(resolution))
+    found = _outlines_in_cells.get(key)
+    if found is None:
+        if len(fp) >= 3:
+            outline = outline_points(fp, OUTLINE_SPACING * resolution)
+            inv = 1.0 / resolution
+            found = (np.ascontiguousarray(outline[:, 0]) * inv, np.ascontiguousarray(outline[:, 1]) * inv)
+        else:
+            found = (np.zeros(0), np.zeros(0))
+        if len(_outlines_in_cells) >= 64:  # a bound, in case footprints keep changing
+            _outlines_in_cells.clear()
+        _outlines_in_cells[key] = found
+    return found
 
 
 # ---------------------------------------------------------------------- outline cells
@@ -320,9 +349,20 @@ def _footprint_cells_kernel(fp: np.ndarray, x: float, y: float, c: float, s: flo
 
 
 # ---------------------------------------------------------------------- cost
-def padded_grid(costs: np.ndarray) -> np.ndarray:
-    """``costs`` with a one-cell NO_INFORMATION border: what ``footprint_cost`` reads (off the map = unknown)."""
-    return np.pad(np.asarray(costs, dtype=np.uint8), 1, constant_values=NO_INFORMATION)
+def padded_grid(costs: np.ndarray, out: Optional[np.ndarray] = None) -> np.ndarray:
+    """``costs`` with a one-cell NO_INFORMATION border: what ``footprint_cost`` reads (off the map = unknown).
+
+    Written into ``out`` where it is a uint8 array of the padded shape (the controller keeps one
+    across cycles), else into a new array. Filled, then the costs copied in: ``np.pad`` gives the
+    same array but costs about 20x more on a local costmap (its Python-level set-up dominates).
+    """
+    c = np.asarray(costs, dtype=np.uint8)
+    shape = (c.shape[0] + 2, c.shape[1] + 2)
+    if out is None or out.shape != shape or out.dtype != np.uint8:
+        out = np.empty(shape, dtype=np.uint8)
+    out.fill(NO_INFORMATION)
+    out[1:-1, 1:-1] = c
+    return out
 
 
 def _padded_index(fx: np.ndarray, fy: np.ndarray, w2: int, h2: int) -> np.ndarray:
@@ -351,20 +391,22 @@ def footprint_cost(grid: np.ndarray, origin: Sequence[float], resolution: float,
     h2, w2 = grid.shape
     flat = grid.ravel()
     inv = 1.0 / resolution
+    if len(fp) >= 3 and enabled():
+        # the trigonometry stays numpy's (SIMD builds may differ from libm's in the last bit), so
+        # both paths read bit-identical cell coordinates; the rest is the kernel's plain arithmetic
+        # (the centre cell too: the numpy lines below are not needed, and on a pose or two, as the
+        # controller asks, they cost more than the kernel)
+        out = np.empty(len(poses), dtype=np.int32)
+        ux, uy = outline_in_cells(fp, resolution)
+        _outline_cost_kernel(flat, w2, h2, poses, np.cos(poses[:, 2]), np.sin(poses[:, 2]), ux, uy,
+                             float(origin[0]), float(origin[1]), inv, out)
+        return out
     cx = (poses[:, 0] - origin[0]) * inv
     cy = (poses[:, 1] - origin[1]) * inv
     centre: np.ndarray = flat.take(_padded_index(cx, cy, w2, h2))
     if len(fp) < 3:
         return np.where(centre >= INSCRIBED_INFLATED_OBSTACLE, -1, centre.astype(np.int32)).astype(np.int32)
     outline = outline_points(fp, OUTLINE_SPACING * resolution)
-    if enabled():
-        # the trigonometry stays numpy's (SIMD builds may differ from libm's in the last bit), so
-        # both paths read bit-identical cell coordinates; the rest is the kernel's plain arithmetic
-        out = np.empty(len(poses), dtype=np.int32)
-        _outline_cost_kernel(flat, w2, h2, poses, np.cos(poses[:, 2]), np.sin(poses[:, 2]),
-                             np.ascontiguousarray(outline[:, 0]) * inv, np.ascontiguousarray(outline[:, 1]) * inv,
-                             float(origin[0]), float(origin[1]), inv, out)
-        return out
     inside = (cx >= 0) & (cx < w2 - 2) & (cy >= 0) & (cy < h2 - 2)
     worst = np.empty(len(poses), dtype=np.uint8)
     # in blocks of poses, through scratch arrays allocated once: the working set stays in the CPU
@@ -433,27 +475,30 @@ def pose_outline_cost(flat: np.ndarray, w2: int, h2: int, x: float, y: float, c:
     centre = int(flat[(int(np.floor(cy)) + 1) * w2 + int(np.floor(cx)) + 1])
     bx, by = cx + 1.0, cy + 1.0  # the padded grid's frame, as _cell_coords
     xmax, ymax = w2 - 1e-6, h2 - 1e-6
-    worst = 0
-    px = py = 0.0
-    pix = piy = 0
-    for i in range(ux.shape[0]):
+    px = min(max(c * ux[0] - s * uy[0] + bx, 0.0), xmax)
+    py = min(max(s * ux[0] + c * uy[0] + by, 0.0), ymax)
+    pixf, piyf = np.floor(px), np.floor(py)  # (np.floor: a float, as numpy's)
+    pix, piy = int(pixf), int(piyf)
+    worst = int(flat[piy * w2 + pix])
+    for i in range(1, ux.shape[0]):
         fx = min(max(c * ux[i] - s * uy[i] + bx, 0.0), xmax)
         fy = min(max(s * ux[i] + c * uy[i] + by, 0.0), ymax)
-        ixf, iyf = np.floor(fx), np.floor(fy)  # (np.floor: a float, as numpy's)
+        ixf, iyf = np.floor(fx), np.floor(fy)
         ix, iy = int(ixf), int(iyf)
-        worst = max(worst, int(flat[iy * w2 + ix]))
-        if i > 0:
-            # the corner cell between points i - 1 and i (_corner_beside); a vertical step
-            # (0/0 or x/0 there: NaN or inf) never picks the cell beside
-            dx = fx - px
-            beside = False
-            if dx != 0.0:
-                t = (max(float(pix), ixf) - px) / dx
-                beside = np.floor((fy - py) * t + py) == float(piy)
-            worst = max(worst, int(flat[piy * w2 + ix] if beside else flat[iy * w2 + pix]))
+        # The corner cell between points i - 1 and i (_corner_beside), without a branch on the
+        # step (those mispredict half the time): after a straight step either candidate is point
+        # i - 1's or point i's own cell, already in ``worst``, so only a diagonal step's pick
+        # matters, and there dx != 0. (A vertical step's 0/0 or x/0 is kept out of the division.)
+        dx = fx - px
+        t = (max(pixf, ixf) - px) / (dx if dx != 0.0 else 1.0)
+        beside = np.floor((fy - py) * t + py) == piyf
+        corner = piy * w2 + ix if beside else iy * w2 + pix
+        worst = max(worst, int(flat[iy * w2 + ix]), int(flat[corner]))
         if worst >= LETHAL_OBSTACLE:
             return -1
-        px, py, pix, piy = fx, fy, ix, iy
+        px, py, pixf, piyf, pix, piy = fx, fy, ixf, iyf, ix, iy
+    if worst >= LETHAL_OBSTACLE:  # (an outline of one point)
+        return -1
     return max(worst, centre)
 
 

@@ -1,27 +1,35 @@
-"""The controller's rollout scoring loop, compiled: footprint checks and field look-ups per rollout.
+"""The controller's rollouts, compiled: the arcs, their footprint checks and field look-ups, their costs.
 
-``TrajectoryPlanner._score`` in numpy checks every distinct pose of every rollout (the footprint
-kernel over all of them at once), then reduces per rollout. :func:`rollout_terms` walks each
-rollout pose by pose instead and stops at its first illegal pose (off the window, or a footprint
-on a lethal or unknown cell): the rollout is illegal whatever follows, and in a corridor most of
-the turning rollouts meet a wall early. What it returns is what the numpy path reduces to (the
-same flags, worst cost and end-cell field values), so ``_score`` forms the same costs from it.
+``Rollouts`` (the control cycle's): ``TrajectoryPlanner._rollout`` and ``_score`` of the forward
+and in-place samples, bit for bit, worked out only as far as the controller's choices need them.
+One pass generates every arc (no padding; a sample repeating an earlier one, as the in-place
+rates clamped to ``min_in_place_vel_theta`` do, once) and reads the cells under its centres: a
+rollout with a pose off the window is illegal, one over an unreachable cell cannot be chosen,
+and every other has its end's fields and a lower bound of its cost (its worst centre cost for
+its worst footprint cost, which is at least that). The footprints, nine tenths of the work, are
+checked (``_walk``: each pose up to the first illegal one) only for a rollout whose cost a
+choice needs: ``cheapest`` yields the legal rollouts cheapest first, checking a rollout only
+while its bound could put it ahead of the cheapest one known (about 9 of the 126 forward
+rollouts to find the cheapest, in bench/fleet.py's room); the rotations ask for the costs of
+those that pass the cheaper tests first.
 
-``arc_positions``: the rollouts' positions, numpy's cumulative sums in a loop.
+``rollout_terms``: the numpy path's terms (flags, worst cost, end-cell fields) of padded (K, N, 3)
+rollouts, each walked pose by pose up to its first illegal pose (the escape's check uses it).
+``arc_positions``: the padded rollouts' positions, numpy's cumulative sums in a loop.
 
-Speed (profiled in bench/controller.py's cycle, the Burger's 126 forward and 20 in-place
-rollouts; shared 2-core AMD EPYC, AVX2): about 0.35 ms a scoring against about 2 ms for the numpy
-scoring with its footprint checks.
+Speed (one robot of bench/fleet.py's room, move_base's work offline; shared 2-core AMD EPYC,
+AVX2): the cycle's rollouts and their choice about 0.25 ms, against about 1.4 ms for the padded
+rollouts and ``rollout_terms`` over every one of them.
 """
 from __future__ import annotations
 
-from typing import Tuple
+from typing import Iterator, Optional, Tuple
 
 import numpy as np
 
 from nimblenav.compiled import jit, register_warm_up
 from nimblenav.nav.cost_values import INSCRIBED_INFLATED_OBSTACLE
-from nimblenav.nav.footprint import OUTLINE_SPACING, outline_points, padded_grid, pose_outline_cost
+from nimblenav.nav.footprint import outline_in_cells, padded_grid, pose_outline_cost
 
 
 def rollout_terms(grid: np.ndarray, costs: np.ndarray, origin: Tuple[float, float], resolution: float,
@@ -35,13 +43,8 @@ def rollout_terms(grid: np.ndarray, costs: np.ndarray, origin: Tuple[float, floa
     unspecified (the rollout costs -1 whatever they are).
     """
     trajs = np.ascontiguousarray(trajs, dtype=float)
-    fp = np.asarray(footprint, dtype=float).reshape(-1, 2)
     inv = 1.0 / resolution
-    if len(fp) >= 3:
-        outline = outline_points(fp, OUTLINE_SPACING * resolution)
-        ux, uy = np.ascontiguousarray(outline[:, 0]) * inv, np.ascontiguousarray(outline[:, 1]) * inv
-    else:
-        ux = uy = np.zeros(0)
+    ux, uy = outline_in_cells(footprint, resolution)
     k = trajs.shape[0]
     illegal, impossible = np.zeros(k, dtype=np.bool_), np.zeros(k, dtype=np.bool_)
     occ = np.zeros(k, dtype=np.int32)
@@ -54,6 +57,292 @@ def rollout_terms(grid: np.ndarray, costs: np.ndarray, origin: Tuple[float, floa
     return illegal, impossible, occ, end_path, end_goal
 
 
+
+# a rollout's state after the compiled pass over its centres (``Rollouts.status``)
+CANDIDATE = 0  # every pose on the window and every field finite: legal unless a footprint is not
+OFF_WINDOW = 1  # a pose off the window: illegal (-1) whatever its footprints
+IMPOSSIBLE = 2  # an unreachable cell under a pose: -2 where legal, else -1
+
+
+class Rollouts:
+    """The rollouts of (vx, vth) samples from one pose, generated and scored by compiled kernels, lazily.
+
+    ``TrajectoryPlanner._rollout`` and ``_score`` of the samples, bit for bit, computed as far as
+    a decision needs them. The constructor generates every arc (``_arc_layout``, numpy's cosines
+    and sines of the headings, ``_arc_paths``) and looks up its centre cells, stopping at a pose
+    off the window: that gives each rollout's ``status``, the fields at its end and a lower bound
+    of its cost (``bound``: the cost with the worst centre cell for the worst footprint cost). The
+    footprint checks, nine tenths of the work, run only for a rollout whose exact ``cost`` is asked
+    for, or which ``cheapest`` needs to tell the order. Samples equal to an earlier one (bit for
+    bit) are rolled out once.
+
+    ``timing``: (sim_time, sim_granularity, angular_sim_granularity); ``weights``: the cost's
+    coefficients of the end path distance, the end goal distance and the worst cost (``_score``'s,
+    the scale included). ``grid``: ``costs`` padded (``footprint.padded_grid``).
+    """
+
+    def __init__(self, grid: np.ndarray, costs: np.ndarray, origin: Tuple[float, float], resolution: float,
+                 robot: Tuple[float, float, float], vxs: np.ndarray, vths: np.ndarray,
+                 timing: Tuple[float, float, float], footprint: np.ndarray, path_f: np.ndarray, goal_f: np.ndarray,
+                 weights: Tuple[float, float, float]) -> None:
+        vxs = np.ascontiguousarray(vxs, dtype=float)
+        vths = np.ascontiguousarray(vths, dtype=float)
+        k = len(vxs)
+        self.src, self.offsets, self.counts = np.empty(k, np.int64), np.empty(k, np.int64), np.empty(k, np.int64)
+        dt = np.empty(k)
+        self.th = _arc_layout(vxs.view(np.int64), vths.view(np.int64), vths, vxs, float(robot[2]), float(timing[0]),
+                              float(timing[1]), float(timing[2]), self.src, self.offsets, self.counts, dt)
+        # numpy's trigonometry, as the numpy path's (a SIMD build may differ from libm's in the last bit)
+        cos_t, sin_t = np.cos(self.th), np.sin(self.th)
+        self.xs, self.ys = np.empty(len(self.th)), np.empty(len(self.th))
+        self.status = np.empty(k, np.int8)
+        self.bound, self._end_path, self._end_goal = np.empty(k), np.empty(k), np.empty(k)
+        self._cmax = np.empty(k, np.int64)
+        ux, uy = outline_in_cells(footprint, resolution)
+        flat = grid.ravel()
+        inv = 1.0 / resolution
+        ox, oy = float(origin[0]), float(origin[1])
+        wp, wg, wo = (float(w) for w in weights)
+        _arc_paths(np.ascontiguousarray(costs), ox, oy, float(resolution), np.ascontiguousarray(path_f),
+                   np.ascontiguousarray(goal_f), float(robot[0]), float(robot[1]), vxs, dt, self.src, self.offsets,
+                   self.counts, cos_t, sin_t, wp, wg, wo, self.xs, self.ys, self.status, self.bound,
+                   self._end_path, self._end_goal, self._cmax)
+        if not wo >= 0.0:
+            # a negative (or NaN) weight of the worst cost: no lower bound from the centre cells
+            self.bound[:] = -np.inf
+        # the robot's own pose starts every rollout: its footprint cost once, for rollout 0's heading
+        c0, s0 = (float(cos_t[0]), float(sin_t[0])) if k else (1.0, 0.0)
+        fp0 = _pose_cost(flat, grid.shape[1], grid.shape[0], float(robot[0]), float(robot[1]), c0, s0, ux, uy, ox,
+                         oy, inv)
+        self._walk_args = ((flat, grid.shape[1], grid.shape[0], ux, uy, ox, oy, inv),
+                           (self.offsets, self.counts, self.xs, self.ys, self.th, cos_t, sin_t), (c0, s0, fp0),
+                           (wp, wg, wo), self._end_path, self._end_goal, self._cmax)
+        self._exact = np.zeros(k)
+        self._walked = np.zeros(k, np.bool_)
+        self._emitted = np.zeros(k, np.bool_)
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+    def cost(self, k: int) -> float:
+        """Rollout k's cost, ``_score``'s: -1 illegal, -2 impossible, else the weighted sum."""
+        return float(_cost_of(k, self.status, self.src, self._exact, self._walked, *self._walk_args))
+
+    def costs(self) -> np.ndarray:
+        """(K,) every rollout's cost (each one's footprints checked)."""
+        return np.array([self.cost(k) for k in range(len(self))])
+
+    def cheapest(self, lo: int, hi: int) -> Iterator[int]:
+        """The legal rollouts among ``lo`` ... ``hi - 1`` in the order of ``(cost, index)``, as
+        ``np.argsort(costs[legal], kind="stable")`` gives them, each found only when asked for."""
+        while True:
+            k = int(_cheapest_next(lo, hi, self.status, self.bound, self.src, self._exact, self._walked,
+                                   self._emitted, *self._walk_args))
+            if k < 0:
+                return
+            yield k
+
+    def may_cost_at_most(self, k: int, best: Optional[float]) -> bool:
+        """False where rollout k surely is not legal or costs more than ``best`` (None: no bound);
+        without its footprint checks."""
+        return bool(self.status[k] == CANDIDATE and (best is None or not self.bound[k] > best))
+
+    def poses(self, k: int) -> np.ndarray:
+        """(counts[k], 3) poses of rollout k, ``_rollout``'s without its padding (a rollout off the
+        window: only up to its first pose off it)."""
+        o, n = int(self.offsets[k]), int(self.counts[k])
+        return np.column_stack((self.xs[o:o + n], self.ys[o:o + n], self.th[o:o + n]))
+
+    def end(self, k: int) -> Tuple[float, float, float]:
+        """Rollout k's last pose (on the window: not ``OFF_WINDOW``)."""
+        i = int(self.offsets[k] + self.counts[k] - 1)
+        return float(self.xs[i]), float(self.ys[i]), float(self.th[i])
+
+
+@jit
+def _arc_layout(vx_bits: np.ndarray, vth_bits: np.ndarray, vths: np.ndarray, vxs: np.ndarray, th0: float,
+                horizon: float, granularity: float, angular_granularity: float, src: np.ndarray,
+                offsets: np.ndarray, counts: np.ndarray,
+                dt: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled (tested through Rollouts)
+    """The rollouts' step counts, time steps and headings, as ``_rollout`` (the headings returned).
+
+    ``src[k]``: the first sample with k's bits (``vx_bits``, ``vth_bits``: the samples viewed as
+    int64), found through a small open-addressing table; a repeat shares that sample's slice of
+    the headings (``offsets``, ``counts``). Headings ``th0 + (vth dt) j`` for j < count: numpy's
+    ``robot[2] + vths[:, None] * dt * j`` without the padding.
+    """
+    k_all = vx_bits.shape[0]
+    size = 16
+    while size < 2 * k_all:
+        size *= 2
+    table = np.full(size, -1, np.int64)
+    total = 0
+    for k in range(k_all):
+        # a multiplicative hash of both bit patterns (int64 products wrap: only the low bits matter)
+        slot = ((vx_bits[k] * 0x9E3779B1) ^ (vth_bits[k] * 0x85EBCA77)) & (size - 1)
+        while table[slot] >= 0 and not (vx_bits[table[slot]] == vx_bits[k] and vth_bits[table[slot]] == vth_bits[k]):
+            slot = (slot + 1) & (size - 1)
+        if table[slot] >= 0:
+            q = table[slot]
+            src[k], offsets[k], counts[k], dt[k] = q, offsets[q], counts[q], dt[q]
+            continue
+        table[slot] = k
+        src[k] = k
+        steps = max(abs(vxs[k]) * horizon / granularity, abs(vths[k]) * horizon / angular_granularity)
+        counts[k] = max(1, int(steps + 0.5))  # (astype(int64) of a positive number: its floor)
+        dt[k] = horizon / counts[k]
+        offsets[k] = total
+        total += counts[k]
+    th = np.empty(total)
+    for k in range(k_all):
+        if src[k] == k:
+            turn = vths[k] * dt[k]
+            for j in range(counts[k]):
+                th[offsets[k] + j] = th0 + turn * float(j)
+    return th
+
+
+@jit
+def _arc_paths(costs: np.ndarray, ox: float, oy: float, res: float, path_f: np.ndarray, goal_f: np.ndarray,
+               x0: float, y0: float, vxs: np.ndarray, dt: np.ndarray, src: np.ndarray, offsets: np.ndarray,
+               counts: np.ndarray, cos_t: np.ndarray, sin_t: np.ndarray, wp: float, wg: float, wo: float,
+               xs: np.ndarray, ys: np.ndarray, status: np.ndarray, bound: np.ndarray, end_path: np.ndarray,
+               end_goal: np.ndarray, cmax: np.ndarray) -> None:  # pragma: no cover - compiled (tested: Rollouts)
+    """Each rollout's positions (``arc_positions``' sums) and centre cells, up to its first pose off the window.
+
+    Writes ``xs``, ``ys`` and per rollout its ``status``, the fields at its end, its worst centre
+    cost and the lower bound of its cost, ``_score``'s sum with that worst cost for the worst
+    footprint cost (the footprint's worst is at least the centre's, as ``occ`` in
+    ``_rollout_terms_kernel``); a repeated sample copies its first's.
+    """
+    height, width = costs.shape
+    for k in range(vxs.shape[0]):
+        q = src[k]
+        if q != k:
+            status[k], bound[k], end_path[k], end_goal[k], cmax[k] = (status[q], bound[q], end_path[q],
+                                                                       end_goal[q], cmax[q])
+            continue
+        o, step = offsets[k], vxs[k] * dt[k]
+        state, worst = CANDIDATE, 0
+        pd = gd = ax = ay = 0.0
+        x, y = x0, y0
+        for j in range(counts[k]):
+            i = o + j
+            if j > 0:
+                # numpy's cumsum of step * cos(th): its first term as it is, then added in order
+                tx, ty = step * cos_t[i - 1], step * sin_t[i - 1]
+                ax, ay = (tx, ty) if j == 1 else (ax + tx, ay + ty)
+                x, y = x0 + ax, y0 + ay
+            xs[i], ys[i] = x, y
+            # Costmap.world_to_cells: a division by the resolution, not a product with its inverse
+            mx, my = int(np.floor((x - ox) / res)), int(np.floor((y - oy) / res))
+            if not (0 <= mx < width and 0 <= my < height):
+                state = OFF_WINDOW
+                break
+            pd, gd = path_f[my, mx], goal_f[my, mx]
+            if not (np.isfinite(pd) and np.isfinite(gd)):
+                state = IMPOSSIBLE
+            worst = max(worst, int(costs[my, mx]))
+        status[k], end_path[k], end_goal[k], cmax[k] = state, pd, gd, worst
+        bound[k] = wp * pd + wg * gd + wo * float(worst)
+
+
+@jit
+def _walk(fpc: Tuple, arcs: Tuple, pose0: Tuple, k: int) -> int:  # pragma: no cover - compiled
+    """The worst footprint cost over rollout k's poses, -1 at its first illegal one (``_rollout_terms_kernel``'s
+    checks; ``fpc``, ``arcs``, ``pose0``: ``Rollouts._walk_args``' first three).
+
+    A pose repeating its predecessor keeps its cost; the robot's own pose takes ``pose0``'s cost
+    where its heading has the same cosine and sine (a zero's sign changes no cell: the outline is
+    shifted by at least one cell before any rounding).
+    """
+    flat, w2, h2, ux, uy, ox, oy, inv = fpc
+    offsets, counts, xs, ys, th, cos_t, sin_t = arcs
+    c0, s0, fp0 = pose0
+    o = offsets[k]
+    worst = 0
+    for j in range(counts[k]):
+        i = o + j
+        if j == 0 and cos_t[i] == c0 and sin_t[i] == s0:
+            fp = fp0
+        elif j == 0 or xs[i] != xs[i - 1] or ys[i] != ys[i - 1] or th[i] != th[i - 1]:
+            fp = _pose_cost(flat, w2, h2, xs[i], ys[i], cos_t[i], sin_t[i], ux, uy, ox, oy, inv)
+        else:
+            continue
+        if fp < 0:
+            return -1
+        worst = max(worst, fp)
+    return worst
+
+
+@jit
+def _cost_of(k: int, status: np.ndarray, src: np.ndarray, exact: np.ndarray, walked: np.ndarray, fpc: Tuple,
+             arcs: Tuple, pose0: Tuple, weights: Tuple, end_path: np.ndarray, end_goal: np.ndarray,
+             cmax: np.ndarray) -> float:  # pragma: no cover - compiled (tested through Rollouts)
+    """Rollout k's ``_score`` cost, its footprints walked once (``exact``, ``walked``: the memo)."""
+    if status[k] == OFF_WINDOW:
+        return -1.0
+    q = src[k]
+    if not walked[q]:
+        worst = _walk(fpc, arcs, pose0, q)
+        if worst < 0:
+            exact[q] = -1.0
+        elif status[q] == IMPOSSIBLE:
+            exact[q] = -2.0
+        else:
+            wp, wg, wo = weights
+            # _score's sum in its order; ``occ``: the worst of the footprints' and the centres' costs
+            exact[q] = wp * end_path[q] + wg * end_goal[q] + wo * float(max(worst, cmax[q]))
+        walked[q] = True
+    return exact[q]
+
+
+@jit
+def _cheapest_next(lo: int, hi: int, status: np.ndarray, bound: np.ndarray, src: np.ndarray, exact: np.ndarray,
+                   walked: np.ndarray, emitted: np.ndarray, fpc: Tuple, arcs: Tuple, pose0: Tuple, weights: Tuple,
+                   end_path: np.ndarray, end_goal: np.ndarray,
+                   cmax: np.ndarray) -> int:  # pragma: no cover - compiled (tested through Rollouts)
+    """The next legal rollout of ``lo`` ... ``hi - 1`` in ``(cost, index)`` order (-1: no more), marked ``emitted``.
+
+    The cheapest walked legal rollout not yet emitted comes next once it precedes, in that order,
+    every unwalked candidate's ``(bound, index)`` (a bound is at most the cost); until then the
+    unwalked candidate first in that order is walked.
+    """
+    while True:
+        e, u = -1, -1
+        for k in range(lo, hi):
+            if status[k] != CANDIDATE or emitted[k]:
+                continue
+            if walked[src[k]]:
+                c = exact[src[k]]
+                if c >= 0 and (e < 0 or c < exact[src[e]]):
+                    e = k
+            elif u < 0 or bound[k] < bound[u]:
+                u = k
+        if e >= 0 and (u < 0 or exact[src[e]] < bound[u] or (exact[src[e]] == bound[u] and e < u)):
+            emitted[e] = True
+            return e
+        if u < 0:
+            return -1
+        _cost_of(u, status, src, exact, walked, fpc, arcs, pose0, weights, end_path, end_goal, cmax)
+
+
+@jit
+def _pose_cost(flat: np.ndarray, w2: int, h2: int, x: float, y: float, c: float, s: float, ux: np.ndarray,
+               uy: np.ndarray, ox: float, oy: float, inv: float) -> int:  # pragma: no cover - compiled
+    """``footprint_cost`` at one pose: the polygon's (``pose_outline_cost``), or a circle's centre cell.
+
+    A circle (no outline points): its centre cell, clipped as ``_padded_index`` (the rollout
+    kernels have checked that the centre is on the map), -1 where inscribed, lethal or unknown.
+    """
+    if ux.shape[0] == 0:
+        cmx = min(max(int(np.floor((x - ox) * inv)) + 1, 0), w2 - 1)
+        cmy = min(max(int(np.floor((y - oy) * inv)) + 1, 0), h2 - 1)
+        cost = int(flat[cmy * w2 + cmx])
+        return -1 if cost >= INSCRIBED_INFLATED_OBSTACLE else cost
+    return pose_outline_cost(flat, w2, h2, x, y, c, s, ux, uy, ox, oy, inv)
+
+
 @jit
 def _rollout_terms_kernel(flat: np.ndarray, w2: int, h2: int, costs: np.ndarray, trajs: np.ndarray,
                           cos_t: np.ndarray, sin_t: np.ndarray, ux: np.ndarray, uy: np.ndarray, ox: float,
@@ -62,7 +351,6 @@ def _rollout_terms_kernel(flat: np.ndarray, w2: int, h2: int, costs: np.ndarray,
                           end_goal: np.ndarray) -> None:  # pragma: no cover - compiled (tested against _score)
     """The loop behind :func:`rollout_terms`, writing its five (K,) outputs."""
     height, width = costs.shape
-    circle = ux.shape[0] == 0
     for k in range(trajs.shape[0]):
         worst = 0
         for j in range(trajs.shape[1]):
@@ -74,16 +362,7 @@ def _rollout_terms_kernel(flat: np.ndarray, w2: int, h2: int, costs: np.ndarray,
                 break
             fp = 0  # a pose repeating its predecessor (an arc's padding): its predecessor's cost
             if j == 0 or x != trajs[k, j - 1, 0] or y != trajs[k, j - 1, 1] or trajs[k, j, 2] != trajs[k, j - 1, 2]:
-                if circle:
-                    # footprint_cost's centre cell (clipped as _padded_index, though it is on the map)
-                    cmx = min(max(int(np.floor((x - ox) * inv)) + 1, 0), w2 - 1)
-                    cmy = min(max(int(np.floor((y - oy) * inv)) + 1, 0), h2 - 1)
-                    fp = int(flat[cmy * w2 + cmx])
-                    if fp >= INSCRIBED_INFLATED_OBSTACLE:
-                        fp = -1
-                else:
-                    fp = pose_outline_cost(flat, w2, h2, x, y, float(cos_t[k, j]), float(sin_t[k, j]), ux, uy, ox, oy,
-                                           inv)
+                fp = _pose_cost(flat, w2, h2, x, y, float(cos_t[k, j]), float(sin_t[k, j]), ux, uy, ox, oy, inv)
                 if fp < 0:
                     illegal[k] = True
                     break
@@ -124,3 +403,16 @@ def _warm_up() -> None:
 
 
 register_warm_up("rollout_cost.rollout_terms", _warm_up)
+
+
+def _warm_up_rollouts() -> None:
+    """Compile (or load) ``Rollouts``' kernels on the argument types the controller passes."""
+    costs = np.zeros((4, 4), np.uint8)
+    ro = Rollouts(padded_grid(costs), costs, (0.0, 0.0), 0.05, (0.1, 0.1, 0.0), np.array([0.0, 0.01]),
+                  np.array([0.1, 0.0]), (1.5, 0.025, 0.025), np.array([[-0.02, -0.02], [-0.02, 0.02], [0.02, 0.02]]),
+                  np.zeros((4, 4)), np.zeros((4, 4)), (0.6, 0.8, 0.01))
+    list(ro.cheapest(0, len(ro)))
+    ro.cost(0)
+
+
+register_warm_up("rollout_cost.rollouts", _warm_up_rollouts)

@@ -329,3 +329,48 @@ def test_the_cells_kernel_registers_its_warm_up() -> None:
     assert "nimblenav.nav.footprint" in compiled.KERNEL_MODULES
     assert any(name == "footprint.cells" for name, _ in compiled._warmers)
     fpk._warm_up_cells()  # compiles, loads from the cache, or (numba off) runs the numpy path
+
+
+def test_padded_grid_is_np_pad_and_reuses_its_buffer() -> None:
+    """``padded_grid`` is ``np.pad`` with an unknown border; written into ``out`` when it fits."""
+    rng = np.random.default_rng(8)
+    costs = random_costs(rng, (7, 9))
+    want = np.pad(costs, 1, constant_values=255)
+    got = fpk.padded_grid(costs)
+    assert got.dtype == np.uint8 and np.array_equal(got, want)
+    buf = np.zeros((9, 11), np.uint8)
+    assert fpk.padded_grid(costs, out=buf) is buf and np.array_equal(buf, want)
+    other = random_costs(rng, (7, 9))
+    assert np.array_equal(fpk.padded_grid(other, out=buf), np.pad(other, 1, constant_values=255))
+    for wrong in (np.zeros((9, 12), np.uint8), np.zeros((9, 11), np.int32)):
+        got = fpk.padded_grid(costs, out=wrong)
+        assert got is not wrong and np.array_equal(got, want)
+
+
+def test_outline_in_cells_is_the_outline_over_the_resolution() -> None:
+    """The cached (writable) outline in cells; empty for a circle."""
+    fp = fpk.pad(BURGER, 0.01)
+    ux, uy = fpk.outline_in_cells(fp, RES)
+    outline = fpk.outline_points(fp, fpk.OUTLINE_SPACING * RES)
+    assert np.array_equal(ux, outline[:, 0] * (1.0 / RES)) and np.array_equal(uy, outline[:, 1] * (1.0 / RES))
+    assert ux.flags.writeable and ux.flags.c_contiguous and fpk.outline_in_cells(fp, RES)[0] is ux
+    assert [len(a) for a in fpk.outline_in_cells(np.zeros((0, 2)), RES)] == [0, 0]
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_compiled_footprint_cost_on_grid_aligned_poses(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Poses on cell boundaries at right angles: outline steps that are exactly vertical or
+    horizontal (the compiled corner pick divides by a zero step there in the numpy path)."""
+    rng = np.random.default_rng(70 + seed)
+    grid = fpk.padded_grid(random_costs(rng, (40, 44)))
+    n = 3000
+    poses = np.column_stack((ORIGIN[0] + RES * rng.integers(-2, 46, n), ORIGIN[1] + RES * rng.integers(-2, 42, n),
+                             rng.choice([0.0, math.pi / 2, math.pi, -math.pi / 2, math.pi / 4], n)))
+    for fp in (np.asarray(BURGER), fpk.pad(BURGER, 0.01), np.array([(-0.1, -0.1), (-0.1, 0.1), (0.1, 0.1),
+                                                                      (0.1, -0.1)])):
+        use_numpy_path(monkeypatch, True)
+        want = fpk.footprint_cost(grid, ORIGIN, RES, poses, fp)
+        use_numpy_path(monkeypatch, False)
+        got = fpk.footprint_cost(grid, ORIGIN, RES, poses, fp)
+        assert np.array_equal(got, want)
+        assert (want == -1).any() and (want >= 0).any()
