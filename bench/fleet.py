@@ -15,7 +15,9 @@ used by each robot's nodes (move_base + fake_localization, % of one core, from /
 kind apart, and the simulator's), the
 goals reached / aborted and the distance driven (mean speed: with the CPU saturated the
 controller runs late and the robots slow down, which rtf alone does not show). The simulator
-publishes odometry at Stage's 10 Hz (as ``simulator.launch``) and ground truth at
+steps (one ``/clock`` each) at Stage's 10 Hz (``--step-rate``), publishes odometry at Stage's
+10 Hz (as ``simulator.launch``; fake_localization reads it from the robot's ``odom`` topic, its
+``~use_odom_topic`` as ``robot.launch`` sets it) and ground truth at
 ``--ground-truth-rate`` (Stage's 10 Hz by default, as the real
 Stage + fake_localization stack; every message becomes one ``map -> odom`` tf that every tf
 listener of every robot receives). ``--idle`` sends no goals: the cost of sensing, costmaps and
@@ -23,7 +25,9 @@ tf alone. ``--rtf 0.5`` halves the CPU each sim second needs: the same fleet wit
 the baseline for the mean speed: each N runs again at ``--baseline-rtf`` (0.5) and
 ``speed_ratio`` is the mean speed at ``--rtf`` over the baseline's, over the same simulated time. Last line:
 ``fleet: rtf_2=... rtf_4=... rtf_8=... rtf_16=... late_pct_16=... speed_ratio_16=... cpu_per_robot_pct=...``
-(late cycles, speed ratio and CPU per robot at the largest N); with any other ``--nav`` than the
+(late cycles, speed ratio and CPU per robot at N = 16, else at the largest N; a larger N, e.g.
+``--robots 2 4 8 16 32``, adds its own ``late_pct_32=... speed_ratio_32=... cpu_per_robot_pct_32=...``);
+with any other ``--nav`` than the
 default ``lite`` alone, one ``fleet[nav=<stack>]: ...`` line per stack instead, in the order given
 (the CPU needles ``move_base`` and ``fake_localization`` match the real nodes' command lines as
 well as the stand-ins'). It prints the CPU's flags and whether the compiled kernels ran first.
@@ -54,6 +58,8 @@ with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "config
     CONTROLLER_FREQUENCY = float(yaml.safe_load(_f)["controller_frequency"])
 #: Odometry (and its tf) per robot, Hz: Stage's rate, as launch/include/simulator.launch sets it.
 ODOM_RATE = 10.0
+#: The fleet size issue 18's targets are set for: the last line's late cycles, speed and CPU are at it.
+TARGET_ROBOTS = 16
 #: World steps (and /clock messages) per simulated second: Stage's, as simulator.launch sets it.
 STEP_RATE = 10.0
 #: Command-line needles of the nodes whose CPU is reported separately (simulator: the whole fleet's).
@@ -331,15 +337,23 @@ def main() -> None:
                       f"late {base['late_pct']:.1f} %: speed ratio {r['speed_ratio']:.3f}")
             print(f"  cpu: move_base {r['move_base_pct']:.1f} % + fake_localization {r['fake_localization_pct']:.1f} % "
                   f"per robot, simulator {r['simulator_pct']:.0f} %")
+    # the issue's figures at its target size (16; else the largest N), then the same for any larger N
+    target = TARGET_ROBOTS if TARGET_ROBOTS in args.robots else max(args.robots)
     for nav in stacks:
         res = results[nav]
-        top = max(args.robots)
-        last = res.get(top, {})
         rtfs = " ".join(f"rtf_{n}={res[n]['rtf']:.2f}" if n in res else f"rtf_{n}=nan" for n in args.robots)
         tag = "fleet" if stacks == ["lite"] else f"fleet[nav={nav}]"
-        print(f"{tag}: {rtfs} late_pct_{top}={last.get('late_pct', float('nan')):.1f} "
-              f"speed_ratio_{top}={last.get('speed_ratio', float('nan')):.3f} "
-              f"cpu_per_robot_pct={last.get('cpu_per_robot_pct', float('nan')):.1f}")
+        print(f"{tag}: {rtfs} {_figures(res, target)} cpu_per_robot_pct="
+              f"{res.get(target, {}).get('cpu_per_robot_pct', float('nan')):.1f}"
+              + "".join(f" {_figures(res, n)} cpu_per_robot_pct_{n}={res[n]['cpu_per_robot_pct']:.1f}"
+                        for n in sorted(args.robots) if n > target and n in res))
+
+
+def _figures(res: Dict[int, Dict[str, float]], n: int) -> str:
+    """``late_pct_N=... speed_ratio_N=...`` for fleet size ``n`` (nan where it did not run)."""
+    r = res.get(n, {})
+    nan = float("nan")
+    return f"late_pct_{n}={r.get('late_pct', nan):.1f} speed_ratio_{n}={r.get('speed_ratio', nan):.3f}"
 
 
 if __name__ == "__main__":
