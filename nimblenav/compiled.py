@@ -25,6 +25,9 @@ from typing import Any, Callable, List, Optional, Sequence, Tuple, TypeVar
 from nimblenav.machine import ros_home
 
 F = TypeVar("F", bound=Callable[..., Any])
+#: A scalar a kernel reads out of an array: numba types it as the array's scalar, numpy's stubs as an
+#: array, so kernels' helpers take it as this (their float32 / float64 / int64 stays what it was).
+Scalar = Any
 
 _log = logging.getLogger(__name__)
 _lock = threading.Lock()

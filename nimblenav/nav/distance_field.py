@@ -23,7 +23,7 @@ from typing import List, Optional
 import numpy as np
 from skimage.graph import MCP
 
-from nimblenav.compiled import enabled, jit, register_warm_up
+from nimblenav.compiled import Scalar, enabled, jit, register_warm_up
 from nimblenav.nav.dijkstra import heap_pop, heap_sift_up
 
 
@@ -149,7 +149,7 @@ def _framed_weights(flat_w: np.ndarray, h: int, w: int, framed: np.ndarray) -> i
     fw = w + 2
     framed[:fw] = _BLOCKED
     framed[(h + 1) * fw:] = _BLOCKED
-    hi = 1.0
+    hi: Scalar = 1.0
     for r in range(h):
         row = (r + 1) * fw + 1
         framed[row - 1] = _BLOCKED
@@ -174,7 +174,7 @@ def _queue_if_cheaper(v: int, d: int, framed: np.ndarray, dist: np.ndarray, head
                       tail: np.ndarray, mask: int, entry_cell: np.ndarray, entry_next: np.ndarray,
                       used: int) -> int:  # pragma: no cover - compiled
     """Queue cell ``v`` at ``d`` + its weight if that beats its cost; returns the entries used."""
-    nd = d + framed[v]
+    nd: Scalar = d + framed[v]
     if nd < dist[v]:  # never true of a settled cell (it costs at most d) nor of a blocked one
         dist[v] = nd
         b = nd & mask
@@ -190,7 +190,7 @@ def _queue_if_cheaper(v: int, d: int, framed: np.ndarray, dist: np.ndarray, head
 
 
 @jit
-def _dial4_search(framed: np.ndarray, fw: int, seeds: np.ndarray, begin: int, end: int, dist: np.ndarray,
+def _dial4_search(framed: np.ndarray, fw: int, seeds: np.ndarray, begin: Scalar, end: Scalar, dist: np.ndarray,
                   head: np.ndarray, tail: np.ndarray, mask: int, entry_cell: np.ndarray,
                   entry_next: np.ndarray) -> None:  # pragma: no cover - compiled
     """``dist`` (framed) = MCP's cumulative costs from ``seeds[begin:end]``, each at its own weight."""
@@ -241,8 +241,8 @@ def _dial4_kernel(weights: np.ndarray, seeds: np.ndarray, ends: np.ndarray,
     mask = _framed_weights(flat_w, h, w, framed)
     if mask == 0:
         return False
-    longest = 0
-    begin = 0
+    longest: Scalar = 0
+    begin: Scalar = 0
     for s in range(ends.shape[0]):
         longest = max(longest, ends[s] - begin)
         begin = ends[s]

@@ -49,7 +49,7 @@ from typing import List, Optional, Tuple, Union
 import cv2
 import numpy as np
 
-from nimblenav.compiled import enabled, jit, register_warm_up
+from nimblenav.compiled import Scalar, enabled, jit, register_warm_up
 from nimblenav.nav.costmap import FREE_SPACE, INSCRIBED_INFLATED_OBSTACLE, NO_INFORMATION, Costmap
 from nimblenav.nav.dijkstra import CompiledSearch, make_search, shortest_path
 from nimblenav.nav.params import CostmapParams, NavfnParams
@@ -354,8 +354,8 @@ def segment_costs(cost_grid: np.ndarray, a: np.ndarray, b: np.ndarray, compiled:
 
 
 @jit
-def _segment_cost(flat: np.ndarray, w: int, r0: int, c0: int, r1: int,
-                  c1: int) -> float:  # pragma: no cover - compiled (the numpy path is its twin)
+def _segment_cost(flat: np.ndarray, w: int, r0: Scalar, c0: Scalar, r1: Scalar,
+                  c1: Scalar) -> float:  # pragma: no cover - compiled (the numpy path is its twin)
     """One segment's :func:`segment_costs` on a flat grid ``w`` columns wide: the samples' mean x length.
 
     The one copy of the compiled line check, shared by :func:`_segment_costs_kernel` and the
@@ -640,8 +640,8 @@ def _approx_indices(cells: np.ndarray,
 
 
 @jit
-def _line_passes(flat: np.ndarray, w: int, cells: np.ndarray, cum: np.ndarray, i: int,
-                 j: int) -> bool:  # pragma: no cover - compiled (numpy twin: _smooth_cells_numpy)
+def _line_passes(flat: np.ndarray, w: int, cells: np.ndarray, cum: np.ndarray, i: Scalar,
+                 j: Scalar) -> bool:  # pragma: no cover - compiled (numpy twin: _smooth_cells_numpy)
     """Whether the straight line from path cell ``i`` to ``j`` costs no more than the path between them.
 
     The numpy path's test, ``<=`` with its slack: a NaN bound (the path through ``inf`` cells)
@@ -847,7 +847,7 @@ def _resampled_poses(pts: np.ndarray, spacing: float, ox: float, oy: float, res:
 
 @jit
 def _interp_at(t: float, xp: np.ndarray, pts: np.ndarray, col: int,
-               j: int) -> float:  # pragma: no cover - compiled (numpy twin: np.interp)
+               j: int) -> Scalar:  # pragma: no cover - compiled (numpy twin: np.interp)
     """``np.interp(t, xp, pts[:, col])`` given ``j``, the last index with ``xp[j] <= t``: numpy's C code, line by line.
 
     ``t`` lies in ``[xp[0], xp[-1]]`` here; the NaN retries are numpy's, for infinite slopes.

@@ -29,7 +29,7 @@ from typing import List, Optional, Tuple
 
 import numpy as np
 
-from nimblenav.compiled import enabled, jit, register_warm_up
+from nimblenav.compiled import Scalar, enabled, jit, register_warm_up
 from nimblenav.fleet.burger import BURGER
 from nimblenav.sim.grid import GridMap
 
@@ -231,7 +231,7 @@ def _first_wall(flat: np.ndarray, wp: int, first: np.float32, inv: np.float32, s
 
 
 @jit
-def _beam_cells(flat: np.ndarray, wp: int, ox: float, oy: float, dx: float, dy: float, max_cells: np.float32,
+def _beam_cells(flat: np.ndarray, wp: int, ox: Scalar, oy: Scalar, dx: Scalar, dy: Scalar, max_cells: np.float32,
                 n_k: int, beyond: np.float32) -> np.float32:  # pragma: no cover - compiled
     """Distance (cells, float32) to the first wall cell a beam enters, inf if none of its ``n_k``
     crossings per axis enters one closer than ``beyond``: the lesser of _crossings' two minima.
@@ -259,7 +259,7 @@ def _beam_cells(flat: np.ndarray, wp: int, ox: float, oy: float, dx: float, dy: 
 
 
 @jit
-def _disc_t(dx: float, dy: float, rx: float, ry: float, cc: float) -> float:  # pragma: no cover - compiled
+def _disc_t(dx: Scalar, dy: Scalar, rx: float, ry: float, cc: float) -> float:  # pragma: no cover - compiled
     """Distance (m) along the beam to a disc (centre ``rx``, ``ry`` from the scanner; ``cc`` its
     power ``|r|^2 - radius^2``): 0 from inside it, inf if missed or behind; _disc_ranges' maths."""
     if cc < 0:
