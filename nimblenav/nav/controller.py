@@ -2,16 +2,16 @@
 
 Its hot loops are compiled with numba where it is installed (issue 18, :mod:`nimblenav.compiled`;
 ``NIMBLENAV_NUMBA=0`` for the numpy path): the distance fields (``distance_field``) and their step
-costs and seeds (``_plan_field_inputs``, one pass), the plan's pruning (``_prune_index``), and the
-rollouts (``rollout_cost.Rollouts``: the forward and the in-place samples in one pass that
-generates every arc and reads its centre cells, each repeated sample once; the footprints, nine
-tenths of the work, checked only for the rollouts a choice needs, cheapest first, as bounded by
-their centre cells). Both paths choose bit for bit the same commands (tested over a serpentine
-drive and random cycles). A cycle (bench/controller.py, medians of 50 on a shared 2-core AMD
-EPYC, AVX2, the bucket-queue distance fields in both): about 0.6 ms compiled from rest and moving,
-against 2.1 and 2.5 ms when every rollout's footprints were checked; the numpy path about 6 and
-7 ms. One robot of bench/fleet.py's room (move_base's work offline, 300 cycles): about 0.8 ms of
-CPU a control cycle against 2.5 ms.
+costs and seeds (``_plan_field_inputs``, one pass), the plan's pruning and transform, the
+samples (``_sample_rates``), and the rollouts (``rollout_cost.Rollouts``: the forward and the
+in-place samples in one pass that generates every arc and reads its centre cells, each repeated
+sample once; the footprints, nine tenths of the work, checked only for the rollouts a choice
+needs, cheapest first, as bounded by what the pass saw). Both paths choose bit for bit the same
+commands (tested over a serpentine drive and random cycles). A cycle (bench/controller.py,
+medians of 50 on a shared 2-core AMD EPYC, AVX2, the bucket-queue distance fields in both): about
+0.4 ms compiled from rest and moving, against 1.6-1.9 and 2.3 ms when every rollout's footprints
+were checked; the numpy path about 5.5 and 6.3 ms. One robot of bench/fleet.py's room
+(move_base's work offline, 300 cycles, back to back): about 0.6 ms a control cycle against 2.5-2.9 ms.
 
 Each cycle, as base_local_planner's TrajectoryPlanner does:
 
@@ -146,8 +146,18 @@ _Choice = Tuple[float, float, np.ndarray]
 
 
 def _trimmed(traj: np.ndarray) -> np.ndarray:
-    """One rollout without its padding (the repeats of its last pose)."""
-    return traj[_distinct(traj[None])[0]] if len(traj) > 1 else traj
+    """One rollout without its padding (the repeats of its last pose): ``traj[_distinct(traj[None])[0]]``.
+
+    The three columns' differences or-ed in place: ``np.any`` over a length-3 axis costs twice as much.
+    """
+    if len(traj) <= 1:
+        return traj
+    differs = traj[1:] != traj[:-1]
+    keep = np.empty(len(traj), dtype=bool)
+    keep[0] = True
+    np.logical_or(differs[:, 0], differs[:, 1], out=keep[1:])
+    keep[1:] |= differs[:, 2]
+    return traj[keep]
 
 
 class _Scored:
@@ -185,12 +195,12 @@ class _Scored:
         c = self.cost(i)
         return c >= 0 and (best is None or c <= best)
 
-    def poses(self, i: int) -> np.ndarray:
-        """Rollout i's poses (padded or not: ``_trimmed`` gives the same trajectory of both)."""
+    def trajectory(self, i: int) -> np.ndarray:
+        """Rollout i's trajectory: its poses without the padding's repeats (``_trimmed``)."""
         if self._rollouts is not None:
-            return self._rollouts.poses(self._first + i)
+            return self._rollouts.trajectory(self._first + i)
         assert self._trajs is not None
-        return self._trajs[i]
+        return _trimmed(self._trajs[i])
 
     def end(self, i: int) -> Tuple[float, float, float]:
         """Rollout i's last pose (of a legal rollout)."""
@@ -201,16 +211,76 @@ class _Scored:
         return float(ex), float(ey), float(eth)
 
 
+_linspaces: Dict[Tuple[float, float, float, float, int], np.ndarray] = {}
+
+
+def _linspace(start: float, stop: float, num: int) -> np.ndarray:
+    """``np.linspace(start, stop, num)``, kept per arguments (their signs too: a zero's sign can
+    carry into the samples): the forward speed window sits at its limits cycle after cycle, and
+    ``np.linspace`` costs as much as the rest of the window. The array is shared: never written."""
+    key = (start, stop, math.copysign(1.0, start), math.copysign(1.0, stop), num)
+    found = _linspaces.get(key)
+    if found is None:
+        if len(_linspaces) >= 256:  # a bound: speeds between the limits rarely repeat
+            _linspaces.clear()
+        found = _linspaces[key] = np.linspace(start, stop, num)
+    return found
+
+
 def _sign(v: float) -> float:
     return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
 
 def transform_poses(tf: Pose2D, poses: np.ndarray) -> np.ndarray:
-    """Apply planar transform ``tf`` (child->parent) to (N, 3) poses."""
+    """Apply planar transform ``tf`` (child->parent) to (N, 3) poses (compiled: ``_transform_kernel``)."""
     poses = np.asarray(poses, dtype=float).reshape(-1, 3)
     c, s = math.cos(tf[2]), math.sin(tf[2])
+    if enabled():
+        out = np.empty(poses.shape)
+        _transform_kernel(float(tf[0]), float(tf[1]), float(tf[2]), c, s, np.ascontiguousarray(poses), out)
+        return out
     return np.column_stack((tf[0] + c * poses[:, 0] - s * poses[:, 1], tf[1] + s * poses[:, 0] + c * poses[:, 1],
                             poses[:, 2] + tf[2]))
+
+
+@jit
+def _transform_kernel(x: float, y: float, th: float, c: float, s: float, poses: np.ndarray,
+                      out: np.ndarray) -> None:  # pragma: no cover - compiled (its twin is tested)
+    """``transform_poses``' numpy lines pose by pose, each sum in their order (``c``, ``s``: of ``th``)."""
+    for i in range(poses.shape[0]):
+        px, py = poses[i, 0], poses[i, 1]
+        out[i, 0] = x + c * px - s * py
+        out[i, 1] = y + s * px + c * py
+        out[i, 2] = poses[i, 2] + th
+
+
+@jit
+def _sample_rates(vx_s: np.ndarray, vth_s: np.ndarray, forward: bool, min_vth: float, dvth: float, n_rot: int,
+                  min_in_place: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
+    """Every (vx, vth) sample of a cycle, compiled: ``_forward_samples`` (if ``forward``), then the
+    in-place ones (vx 0, the driven rates of ``_rotation_samples``); and the sampled and driven rates.
+
+    The same values as the numpy lines: ``min_vth + i * dvth``; numpy's maximum and minimum (the
+    second operand where they are equal, a NaN rate kept) for the driven rates.
+    """
+    n_fwd = vx_s.shape[0] * (vth_s.shape[0] + 1) if forward else 0
+    vxs, vths = np.zeros(n_fwd + n_rot), np.zeros(n_fwd + n_rot)
+    rot, rot_lim = np.empty(n_rot), np.empty(n_rot)
+    if forward:
+        i = 0
+        for vx in vx_s:
+            vxs[i], vths[i] = vx, 0.0  # the straight one first, then the turning ones
+            for j in range(vth_s.shape[0]):
+                vxs[i + 1 + j], vths[i + 1 + j] = vx, vth_s[j]
+            i += vth_s.shape[0] + 1
+    for i in range(n_rot):
+        r = min_vth + i * dvth
+        if r > 0:
+            lim = r if r > min_in_place else min_in_place
+        else:
+            lim = r if (r < -min_in_place or math.isnan(r)) else -min_in_place
+        rot[i], rot_lim[i], vths[n_fwd + i] = r, lim, lim
+    return vxs, vths, rot, rot_lim
 
 
 @jit
@@ -575,10 +645,8 @@ class TrajectoryPlanner:
         if footprint_cost(costmap, np.array([robot]), grid=self._grid)[0] < 0:
             self._check_fp = _body(costmap)
         vx_s, vth_s, min_vth, max_vth = self._velocity_window(vx, vth, dist_goal)
-        # while escaping TrajectoryPlanner tries no forward motion, only the rotations
-        forward = None if self.escaping else self._forward_samples(vx_s, vth_s)
-        rot, rot_lim, dvth = self._rotation_samples(min_vth, max_vth)
-        scored_forward, scored_rot = self._score_samples(costmap, robot, forward, rot_lim, path_f, goal_f)
+        forward, rot, rot_lim, dvth, every = self._samples(vx_s, vth_s, min_vth, max_vth)
+        scored_forward, scored_rot = self._score_samples(costmap, robot, forward, rot_lim, every, path_f, goal_f)
         best_cost, best = -1.0, None
         if forward is not None and scored_forward is not None:
             best_cost, best = self._best_forward(costmap, robot, forward, scored_forward)
@@ -640,9 +708,29 @@ class TrajectoryPlanner:
         min_vx = min(max(p.min_vel_x, vx - p.acc_lim_x * window), max_vx)
         max_vth = min(p.max_vel_theta, vth + p.acc_lim_theta * window)
         min_vth = max(p.min_vel_theta, vth - p.acc_lim_theta * window)
-        vx_s = np.linspace(min_vx, max_vx, p.vx_samples) if p.vx_samples > 1 else np.array([min_vx])
+        vx_s = _linspace(min_vx, max_vx, p.vx_samples) if p.vx_samples > 1 else np.array([min_vx])
         vth_s = np.linspace(min_vth, max_vth, p.vtheta_samples) if p.vtheta_samples > 1 else np.array([min_vth])
         return vx_s, vth_s, min_vth, max_vth
+
+    def _samples(self, vx_s: np.ndarray, vth_s: np.ndarray, min_vth: float,
+                 max_vth: float) -> Tuple[Optional[Tuple[np.ndarray, np.ndarray]], np.ndarray, np.ndarray, float,
+                                          Optional[Tuple[np.ndarray, np.ndarray]]]:
+        """The cycle's samples: the forward ones (None while escaping: TrajectoryPlanner tries only
+        the rotations then), the in-place rates sampled and driven, their step, and (compiled)
+        every sample in one pair of arrays, the forward ones first (else None).
+
+        Compiled: ``_sample_rates``, the same values in one call (the numpy lines cost more here).
+        """
+        p = self.params
+        if not enabled():
+            forward = None if self.escaping else self._forward_samples(vx_s, vth_s)
+            rot, rot_lim, dvth = self._rotation_samples(min_vth, max_vth)
+            return forward, rot, rot_lim, dvth, None
+        dvth = (max_vth - min_vth) / max(1, p.vtheta_samples - 1)
+        vxs, vths, rot, rot_lim = _sample_rates(vx_s, vth_s, not self.escaping, float(min_vth), float(dvth),
+                                                int(p.vtheta_samples), float(p.min_in_place_vel_theta))
+        k = len(vxs) - len(rot)
+        return (None if self.escaping else (vxs[:k], vths[:k])), rot, rot_lim, dvth, (vxs, vths)
 
     def _forward_samples(self, vx_s: np.ndarray, vth_s: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """The forward (vx, vth) samples: the straight one first, then the turning ones, for every
@@ -662,29 +750,24 @@ class TrajectoryPlanner:
         return rot, rot_lim, dvth
 
     def _score_samples(self, costmap: Costmap, robot: Pose2D, forward: Optional[Tuple[np.ndarray, np.ndarray]],
-                       rot_lim: np.ndarray, path_f: np.ndarray,
+                       rot_lim: np.ndarray, every: Optional[Tuple[np.ndarray, np.ndarray]], path_f: np.ndarray,
                        goal_f: np.ndarray) -> Tuple[Optional[_Scored], _Scored]:
         """The forward samples' rollouts (None: none) and the in-place rotations' (rates ``rot_lim``), scored.
 
-        Compiled: both sets in one ``Rollouts`` (no padding, repeated samples rolled out once, a
-        rollout's footprints checked only where a choice needs its cost); else ``_rollout`` and
-        ``_score`` per set. The same costs and poses either way.
+        Compiled (``every``: both sets, as ``_samples`` gives them): one ``Rollouts`` (no padding,
+        repeated samples rolled out once, a rollout's footprints checked only where a choice needs
+        its cost); else ``_rollout`` and ``_score`` per set. The same costs and poses either way.
         """
-        still = np.zeros(len(rot_lim))
-        if not enabled():
+        if every is None:
             scored_forward = None
             if forward is not None:
                 trajs = self._rollout(robot, forward[0], forward[1])
                 scored_forward = _Scored(self._score(costmap, trajs, path_f, goal_f), trajs)
-            rtrajs = self._rollout(robot, still, rot_lim)
+            rtrajs = self._rollout(robot, np.zeros(len(rot_lim)), rot_lim)
             return scored_forward, _Scored(self._score(costmap, rtrajs, path_f, goal_f), rtrajs)
-        if forward is None:
-            rollouts = self._rollouts(costmap, robot, still, rot_lim, path_f, goal_f)
-            return None, _Scored(rollouts=rollouts, size=len(rot_lim))
-        rollouts = self._rollouts(costmap, robot, np.concatenate((forward[0], still)),
-                                  np.concatenate((forward[1], rot_lim)), path_f, goal_f)
-        k = len(forward[0])
-        return (_Scored(rollouts=rollouts, size=k),
+        rollouts = self._rollouts(costmap, robot, every[0], every[1], path_f, goal_f)
+        k = len(every[0]) - len(rot_lim)
+        return (None if forward is None else _Scored(rollouts=rollouts, size=k),
                 _Scored(rollouts=rollouts, first=k, size=len(rot_lim)))
 
     def _rollouts(self, costmap: Costmap, robot: Pose2D, vxs: np.ndarray, vths: np.ndarray, path_f: np.ndarray,
@@ -705,7 +788,7 @@ class TrajectoryPlanner:
         i = self._pick_avoiding_dead_ends(costmap, robot, vxs, vths, scored.order())
         if i is None:
             return -1.0, None
-        return scored.cost(i), (float(vxs[i]), float(vths[i]), _trimmed(scored.poses(i)))
+        return scored.cost(i), (float(vxs[i]), float(vths[i]), scored.trajectory(i))
 
     def _best_rotation(self, costmap: Costmap, rot: np.ndarray, rot_lim: np.ndarray, dvth: float,
                        scored: _Scored, goal_f: np.ndarray, best_cost: float,
@@ -736,7 +819,7 @@ class TrajectoryPlanner:
             if cost < 0 or not (best is None or cost <= best_cost):
                 continue
             heading_dist = ahead
-            best_cost, best = cost, (0.0, float(rot_lim[i]), _trimmed(scored.poses(i)))
+            best_cost, best = cost, (0.0, float(rot_lim[i]), scored.trajectory(i))
         return best_cost, best
 
     def _guard_rotation(self, robot: Pose2D, vx: float, vth: float) -> None:
@@ -786,7 +869,9 @@ class TrajectoryPlanner:
 def _warm_up() -> None:
     """Compile (or load) the controller's own kernels on the argument types its cycle passes."""
     plan = np.zeros((2, 3))
+    _transform_kernel(0.0, 0.0, 0.0, 1.0, 0.0, plan, np.empty((2, 3)))
     _prune_index(plan, 0.0, 0.0)
+    _sample_rates(np.zeros(2), np.zeros(2), True, 0.0, 0.1, 2, 0.5)
     _plan_field_inputs(plan, 0.0, 0.0, 0.05, np.zeros((2, 2), np.uint8), -1, np.empty((2, 2)))
 
 

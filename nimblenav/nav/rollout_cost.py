@@ -3,22 +3,23 @@
 ``Rollouts`` (the control cycle's): ``TrajectoryPlanner._rollout`` and ``_score`` of the forward
 and in-place samples, bit for bit, worked out only as far as the controller's choices need them.
 One pass generates every arc (no padding; a sample repeating an earlier one, as the in-place
-rates clamped to ``min_in_place_vel_theta`` do, once) and reads the cells under its centres: a
-rollout with a pose off the window is illegal, one over an unreachable cell cannot be chosen,
-and every other has its end's fields and a lower bound of its cost (its worst centre cost for
-its worst footprint cost, which is at least that). The footprints, nine tenths of the work, are
+rates clamped to ``min_in_place_vel_theta`` do, once; the headings of equal turn rates and step
+counts once, so their cosines and sines too) and reads the cells under its centres: a rollout
+with a pose off the window is illegal, one over an unreachable cell cannot be chosen, and every
+other has its end's fields and a lower bound of its cost (the worst cost it is known to meet
+for its worst footprint cost, which is at least that). The footprints, nine tenths of the work, are
 checked (``_walk``: each pose up to the first illegal one) only for a rollout whose cost a
 choice needs: ``cheapest`` yields the legal rollouts cheapest first, checking a rollout only
-while its bound could put it ahead of the cheapest one known (about 9 of the 126 forward
-rollouts to find the cheapest, in bench/fleet.py's room); the rotations ask for the costs of
-those that pass the cheaper tests first.
+while its bound could put it ahead of the cheapest one known (the bound counts the robot's own
+footprint, whose cost every rollout starts with: about 4 rollouts checked a cycle of 146, in
+bench/fleet.py's room); the rotations ask for the costs of those that pass the cheaper tests first.
 
 ``rollout_terms``: the numpy path's terms (flags, worst cost, end-cell fields) of padded (K, N, 3)
 rollouts, each walked pose by pose up to its first illegal pose (the escape's check uses it).
 ``arc_positions``: the padded rollouts' positions, numpy's cumulative sums in a loop.
 
-Speed (one robot of bench/fleet.py's room, move_base's work offline; shared 2-core AMD EPYC,
-AVX2): the cycle's rollouts and their choice about 0.25 ms, against about 1.4 ms for the padded
+Speed (four robots of bench/fleet.py's room, move_base's work offline; shared 2-core AMD EPYC,
+AVX2): the cycle's rollouts and their choice about 0.15 ms, against about 1.4 ms for the padded
 rollouts and ``rollout_terms`` over every one of them.
 """
 from __future__ import annotations
@@ -60,7 +61,7 @@ def rollout_terms(grid: np.ndarray, costs: np.ndarray, origin: Tuple[float, floa
 
 # a rollout's state after the compiled pass over its centres (``Rollouts.status``)
 CANDIDATE = 0  # every pose on the window and every field finite: legal unless a footprint is not
-OFF_WINDOW = 1  # a pose off the window: illegal (-1) whatever its footprints
+ILLEGAL = 1  # a pose off the window, or the robot's own footprint illegal: -1 whatever the rest
 IMPOSSIBLE = 2  # an unreachable cell under a pose: -2 where legal, else -1
 
 
@@ -71,10 +72,13 @@ class Rollouts:
     a decision needs them. The constructor generates every arc (``_arc_layout``, numpy's cosines
     and sines of the headings, ``_arc_paths``) and looks up its centre cells, stopping at a pose
     off the window: that gives each rollout's ``status``, the fields at its end and a lower bound
-    of its cost (``bound``: the cost with the worst centre cell for the worst footprint cost). The
+    of its cost (``bound``: the cost with the worst cost known without checking footprints, that
+    of the centre cells and of the robot's own footprint, where it starts). The
     footprint checks, nine tenths of the work, run only for a rollout whose exact ``cost`` is asked
     for, or which ``cheapest`` needs to tell the order. Samples equal to an earlier one (bit for
-    bit) are rolled out once.
+    bit) are rolled out once, and rollouts with the same turn rate and step count (most of the
+    forward ones turning faster than they drive) share their headings and so their cosines and
+    sines, the constructor's largest cost.
 
     ``timing``: (sim_time, sim_granularity, angular_sim_granularity); ``weights``: the cost's
     coefficients of the end path distance, the end goal distance and the worst cost (``_score``'s,
@@ -89,34 +93,37 @@ class Rollouts:
         vths = np.ascontiguousarray(vths, dtype=float)
         k = len(vxs)
         self.src, self.offsets, self.counts = np.empty(k, np.int64), np.empty(k, np.int64), np.empty(k, np.int64)
-        dt = np.empty(k)
-        self.th = _arc_layout(vxs.view(np.int64), vths.view(np.int64), vths, vxs, float(robot[2]), float(timing[0]),
-                              float(timing[1]), float(timing[2]), self.src, self.offsets, self.counts, dt)
+        self.th_offsets, dt = np.empty(k, np.int64), np.empty(k)
+        self.th, positions = _arc_layout(vxs.view(np.int64), vths.view(np.int64), vths, vxs, float(robot[2]),
+                                         float(timing[0]), float(timing[1]), float(timing[2]), self.src,
+                                         self.offsets, self.th_offsets, self.counts, dt)
         # numpy's trigonometry, as the numpy path's (a SIMD build may differ from libm's in the last bit)
         cos_t, sin_t = np.cos(self.th), np.sin(self.th)
-        self.xs, self.ys = np.empty(len(self.th)), np.empty(len(self.th))
+        self.xs, self.ys = np.empty(positions), np.empty(positions)
         self.status = np.empty(k, np.int8)
         self.bound, self._end_path, self._end_goal = np.empty(k), np.empty(k), np.empty(k)
-        self._cmax = np.empty(k, np.int64)
+        self._known_worst = np.empty(k, np.int64)
         ux, uy = outline_in_cells(footprint, resolution)
         flat = grid.ravel()
         inv = 1.0 / resolution
         ox, oy = float(origin[0]), float(origin[1])
         wp, wg, wo = (float(w) for w in weights)
-        _arc_paths(np.ascontiguousarray(costs), ox, oy, float(resolution), np.ascontiguousarray(path_f),
-                   np.ascontiguousarray(goal_f), float(robot[0]), float(robot[1]), vxs, dt, self.src, self.offsets,
-                   self.counts, cos_t, sin_t, wp, wg, wo, self.xs, self.ys, self.status, self.bound,
-                   self._end_path, self._end_goal, self._cmax)
-        if not wo >= 0.0:
-            # a negative (or NaN) weight of the worst cost: no lower bound from the centre cells
-            self.bound[:] = -np.inf
         # the robot's own pose starts every rollout: its footprint cost once, for rollout 0's heading
+        # (every heading starts there: the same cosine and sine)
         c0, s0 = (float(cos_t[0]), float(sin_t[0])) if k else (1.0, 0.0)
         fp0 = _pose_cost(flat, grid.shape[1], grid.shape[0], float(robot[0]), float(robot[1]), c0, s0, ux, uy, ox,
                          oy, inv)
+        _arc_paths(np.ascontiguousarray(costs), ox, oy, float(resolution), np.ascontiguousarray(path_f),
+                   np.ascontiguousarray(goal_f), float(robot[0]), float(robot[1]), vxs, dt, self.src, self.offsets,
+                   self.th_offsets, self.counts, cos_t, sin_t, (c0, s0, fp0), (wp, wg, wo), self.xs, self.ys,
+                   self.status, self.bound, self._end_path, self._end_goal, self._known_worst)
+        if not wo >= 0.0:
+            # a negative (or NaN) weight of the worst cost: no lower bound from the worst costs known
+            self.bound[:] = -np.inf
+        # what the footprint checks and the costs need (_walk, _cost_of, _cheapest_next)
         self._walk_args = ((flat, grid.shape[1], grid.shape[0], ux, uy, ox, oy, inv),
-                           (self.offsets, self.counts, self.xs, self.ys, self.th, cos_t, sin_t), (c0, s0, fp0),
-                           (wp, wg, wo), self._end_path, self._end_goal, self._cmax)
+                           (self.offsets, self.th_offsets, self.counts, self.xs, self.ys, self.th, cos_t, sin_t),
+                           (c0, s0, fp0), (wp, wg, wo), self._end_path, self._end_goal, self._known_worst)
         self._exact = np.zeros(k)
         self._walked = np.zeros(k, np.bool_)
         self._emitted = np.zeros(k, np.bool_)
@@ -148,102 +155,155 @@ class Rollouts:
         return bool(self.status[k] == CANDIDATE and (best is None or not self.bound[k] > best))
 
     def poses(self, k: int) -> np.ndarray:
-        """(counts[k], 3) poses of rollout k, ``_rollout``'s without its padding (a rollout off the
-        window: only up to its first pose off it)."""
-        o, n = int(self.offsets[k]), int(self.counts[k])
-        return np.column_stack((self.xs[o:o + n], self.ys[o:o + n], self.th[o:o + n]))
+        """(counts[k], 3) poses of rollout k, ``_rollout``'s without its padding (of a rollout not
+        ``ILLEGAL``: an illegal one's are not all computed)."""
+        o, t, n = int(self.offsets[k]), int(self.th_offsets[k]), int(self.counts[k])
+        return np.column_stack((self.xs[o:o + n], self.ys[o:o + n], self.th[t:t + n]))
+
+    def trajectory(self, k: int) -> np.ndarray:
+        """``TrajectoryPlanner._trimmed`` of rollout k's poses (each pose that differs from the one
+        before), compiled (``_trimmed_poses``): the chosen rollout's trajectory."""
+        return _trimmed_poses(self.xs, self.ys, self.th, int(self.offsets[k]), int(self.th_offsets[k]),
+                              int(self.counts[k]))
 
     def end(self, k: int) -> Tuple[float, float, float]:
-        """Rollout k's last pose (on the window: not ``OFF_WINDOW``)."""
-        i = int(self.offsets[k] + self.counts[k] - 1)
-        return float(self.xs[i]), float(self.ys[i]), float(self.th[i])
+        """Rollout k's last pose (on the window: not ``ILLEGAL``)."""
+        i, t = int(self.offsets[k] + self.counts[k] - 1), int(self.th_offsets[k] + self.counts[k] - 1)
+        return float(self.xs[i]), float(self.ys[i]), float(self.th[t])
+
+
+@jit
+def _trimmed_poses(xs: np.ndarray, ys: np.ndarray, th: np.ndarray, o: int, t: int,
+                   n: int) -> np.ndarray:  # pragma: no cover - compiled (tested through Rollouts)
+    """The (m, 3) poses (positions from ``o``, headings from ``t``, ``n`` of them) that differ from
+    the one before (the first always; ``!=`` as numpy's, a NaN differs)."""
+    keep = np.zeros(n, np.bool_)
+    m = 0
+    for j in range(n):
+        if j == 0 or xs[o + j] != xs[o + j - 1] or ys[o + j] != ys[o + j - 1] or th[t + j] != th[t + j - 1]:
+            keep[j] = True
+            m += 1
+    out = np.empty((m, 3))
+    m = 0
+    for j in range(n):
+        if keep[j]:
+            out[m, 0], out[m, 1], out[m, 2] = xs[o + j], ys[o + j], th[t + j]
+            m += 1
+    return out
+
+
+@jit
+def _probe(table: np.ndarray, keys_a: np.ndarray, keys_b: np.ndarray, a: int,
+           b: int) -> int:  # pragma: no cover - compiled (tested through Rollouts)
+    """The slot of key ``(a, b)`` in the open-addressing ``table`` of indices into ``keys_a``, ``keys_b``
+    (-1: empty): the one holding it, else the empty one where it goes. ``table``'s size: a power of 2."""
+    mask = table.shape[0] - 1
+    # a multiplicative hash of both keys (int64 products wrap: only the low bits matter)
+    slot = ((a * 0x9E3779B1) ^ (b * 0x85EBCA77)) & mask
+    while table[slot] >= 0 and not (keys_a[table[slot]] == a and keys_b[table[slot]] == b):
+        slot = (slot + 1) & mask
+    return slot
 
 
 @jit
 def _arc_layout(vx_bits: np.ndarray, vth_bits: np.ndarray, vths: np.ndarray, vxs: np.ndarray, th0: float,
                 horizon: float, granularity: float, angular_granularity: float, src: np.ndarray,
-                offsets: np.ndarray, counts: np.ndarray,
-                dt: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled (tested through Rollouts)
-    """The rollouts' step counts, time steps and headings, as ``_rollout`` (the headings returned).
+                offsets: np.ndarray, th_offsets: np.ndarray, counts: np.ndarray,
+                dt: np.ndarray) -> Tuple[np.ndarray, int]:  # pragma: no cover - compiled (tested through Rollouts)
+    """The rollouts' step counts, time steps and headings, as ``_rollout``; returns the headings and
+    the number of positions.
 
     ``src[k]``: the first sample with k's bits (``vx_bits``, ``vth_bits``: the samples viewed as
-    int64), found through a small open-addressing table; a repeat shares that sample's slice of
-    the headings (``offsets``, ``counts``). Headings ``th0 + (vth dt) j`` for j < count: numpy's
-    ``robot[2] + vths[:, None] * dt * j`` without the padding.
+    int64); a repeat shares its slices. ``offsets``: each rollout's slice of the positions;
+    ``th_offsets``: of the headings, shared by the rollouts with the same turn rate (bits) and
+    step count, whose time steps and so headings are the same. Headings ``th0 + (vth dt) j`` for
+    j < count: numpy's ``robot[2] + vths[:, None] * dt * j`` without the padding.
     """
     k_all = vx_bits.shape[0]
     size = 16
     while size < 2 * k_all:
         size *= 2
-    table = np.full(size, -1, np.int64)
-    total = 0
+    samples, headings = np.full(size, -1, np.int64), np.full(size, -1, np.int64)
+    owns = np.zeros(k_all, np.bool_)
+    total = total_th = 0
     for k in range(k_all):
-        # a multiplicative hash of both bit patterns (int64 products wrap: only the low bits matter)
-        slot = ((vx_bits[k] * 0x9E3779B1) ^ (vth_bits[k] * 0x85EBCA77)) & (size - 1)
-        while table[slot] >= 0 and not (vx_bits[table[slot]] == vx_bits[k] and vth_bits[table[slot]] == vth_bits[k]):
-            slot = (slot + 1) & (size - 1)
-        if table[slot] >= 0:
-            q = table[slot]
-            src[k], offsets[k], counts[k], dt[k] = q, offsets[q], counts[q], dt[q]
+        slot = _probe(samples, vx_bits, vth_bits, vx_bits[k], vth_bits[k])
+        q = samples[slot]
+        if q >= 0:
+            src[k], offsets[k], th_offsets[k], counts[k], dt[k] = q, offsets[q], th_offsets[q], counts[q], dt[q]
             continue
-        table[slot] = k
-        src[k] = k
+        samples[slot] = src[k] = k
         steps = max(abs(vxs[k]) * horizon / granularity, abs(vths[k]) * horizon / angular_granularity)
         counts[k] = max(1, int(steps + 0.5))  # (astype(int64) of a positive number: its floor)
         dt[k] = horizon / counts[k]
         offsets[k] = total
         total += counts[k]
-    th = np.empty(total)
+        slot = _probe(headings, vth_bits, counts, vth_bits[k], counts[k])
+        if headings[slot] >= 0:
+            th_offsets[k] = th_offsets[headings[slot]]
+        else:
+            headings[slot], th_offsets[k], owns[k] = k, total_th, True
+            total_th += counts[k]
+    th = np.empty(total_th)
     for k in range(k_all):
-        if src[k] == k:
+        if owns[k]:
             turn = vths[k] * dt[k]
             for j in range(counts[k]):
-                th[offsets[k] + j] = th0 + turn * float(j)
-    return th
+                th[th_offsets[k] + j] = th0 + turn * float(j)
+    return th, total
 
 
 @jit
 def _arc_paths(costs: np.ndarray, ox: float, oy: float, res: float, path_f: np.ndarray, goal_f: np.ndarray,
                x0: float, y0: float, vxs: np.ndarray, dt: np.ndarray, src: np.ndarray, offsets: np.ndarray,
-               counts: np.ndarray, cos_t: np.ndarray, sin_t: np.ndarray, wp: float, wg: float, wo: float,
-               xs: np.ndarray, ys: np.ndarray, status: np.ndarray, bound: np.ndarray, end_path: np.ndarray,
-               end_goal: np.ndarray, cmax: np.ndarray) -> None:  # pragma: no cover - compiled (tested: Rollouts)
+               th_offsets: np.ndarray, counts: np.ndarray, cos_t: np.ndarray, sin_t: np.ndarray, pose0: Tuple,
+               weights: Tuple, xs: np.ndarray, ys: np.ndarray, status: np.ndarray, bound: np.ndarray,
+               end_path: np.ndarray, end_goal: np.ndarray,
+               known_worst: np.ndarray) -> None:  # pragma: no cover - compiled (tested through Rollouts)
     """Each rollout's positions (``arc_positions``' sums) and centre cells, up to its first pose off the window.
 
     Writes ``xs``, ``ys`` and per rollout its ``status``, the fields at its end, its worst centre
-    cost and the lower bound of its cost, ``_score``'s sum with that worst cost for the worst
-    footprint cost (the footprint's worst is at least the centre's, as ``occ`` in
-    ``_rollout_terms_kernel``); a repeated sample copies its first's.
+    cost and the lower bound of its cost: ``_score``'s sum with, for the worst cost (``occ`` in
+    ``_rollout_terms_kernel``: of the footprints and the centres), the worst known without
+    checking footprints: the centres' and the robot's own footprint's (``pose0``: its heading's
+    cosine and sine and its cost; illegal there, the rollout is). A repeated sample copies its first's.
     """
+    c0, s0, fp0 = pose0
+    wp, wg, wo = weights
     height, width = costs.shape
     for k in range(vxs.shape[0]):
         q = src[k]
         if q != k:
-            status[k], bound[k], end_path[k], end_goal[k], cmax[k] = (status[q], bound[q], end_path[q],
-                                                                       end_goal[q], cmax[q])
+            status[k], bound[k], end_path[k], end_goal[k], known_worst[k] = (
+                status[q], bound[q], end_path[q], end_goal[q], known_worst[q])
             continue
-        o, step = offsets[k], vxs[k] * dt[k]
+        o, t, step = offsets[k], th_offsets[k], vxs[k] * dt[k]
         state, worst = CANDIDATE, 0
+        if cos_t[t] == c0 and sin_t[t] == s0:  # (a zero's sign changes no cell, see _walk)
+            if fp0 < 0:
+                status[k] = ILLEGAL
+                continue
+            worst = fp0
         pd = gd = ax = ay = 0.0
         x, y = x0, y0
         for j in range(counts[k]):
             i = o + j
             if j > 0:
                 # numpy's cumsum of step * cos(th): its first term as it is, then added in order
-                tx, ty = step * cos_t[i - 1], step * sin_t[i - 1]
+                tx, ty = step * cos_t[t + j - 1], step * sin_t[t + j - 1]
                 ax, ay = (tx, ty) if j == 1 else (ax + tx, ay + ty)
                 x, y = x0 + ax, y0 + ay
             xs[i], ys[i] = x, y
             # Costmap.world_to_cells: a division by the resolution, not a product with its inverse
             mx, my = int(np.floor((x - ox) / res)), int(np.floor((y - oy) / res))
             if not (0 <= mx < width and 0 <= my < height):
-                state = OFF_WINDOW
+                state = ILLEGAL
                 break
             pd, gd = path_f[my, mx], goal_f[my, mx]
             if not (np.isfinite(pd) and np.isfinite(gd)):
                 state = IMPOSSIBLE
             worst = max(worst, int(costs[my, mx]))
-        status[k], end_path[k], end_goal[k], cmax[k] = state, pd, gd, worst
+        status[k], end_path[k], end_goal[k], known_worst[k] = state, pd, gd, worst
         bound[k] = wp * pd + wg * gd + wo * float(worst)
 
 
@@ -257,16 +317,16 @@ def _walk(fpc: Tuple, arcs: Tuple, pose0: Tuple, k: int) -> int:  # pragma: no c
     shifted by at least one cell before any rounding).
     """
     flat, w2, h2, ux, uy, ox, oy, inv = fpc
-    offsets, counts, xs, ys, th, cos_t, sin_t = arcs
+    offsets, th_offsets, counts, xs, ys, th, cos_t, sin_t = arcs
     c0, s0, fp0 = pose0
-    o = offsets[k]
+    o, t = offsets[k], th_offsets[k]
     worst = 0
     for j in range(counts[k]):
-        i = o + j
-        if j == 0 and cos_t[i] == c0 and sin_t[i] == s0:
+        i, a = o + j, t + j  # the pose's position and heading
+        if j == 0 and cos_t[a] == c0 and sin_t[a] == s0:
             fp = fp0
-        elif j == 0 or xs[i] != xs[i - 1] or ys[i] != ys[i - 1] or th[i] != th[i - 1]:
-            fp = _pose_cost(flat, w2, h2, xs[i], ys[i], cos_t[i], sin_t[i], ux, uy, ox, oy, inv)
+        elif j == 0 or xs[i] != xs[i - 1] or ys[i] != ys[i - 1] or th[a] != th[a - 1]:
+            fp = _pose_cost(flat, w2, h2, xs[i], ys[i], cos_t[a], sin_t[a], ux, uy, ox, oy, inv)
         else:
             continue
         if fp < 0:
@@ -278,9 +338,9 @@ def _walk(fpc: Tuple, arcs: Tuple, pose0: Tuple, k: int) -> int:  # pragma: no c
 @jit
 def _cost_of(k: int, status: np.ndarray, src: np.ndarray, exact: np.ndarray, walked: np.ndarray, fpc: Tuple,
              arcs: Tuple, pose0: Tuple, weights: Tuple, end_path: np.ndarray, end_goal: np.ndarray,
-             cmax: np.ndarray) -> float:  # pragma: no cover - compiled (tested through Rollouts)
+             known_worst: np.ndarray) -> float:  # pragma: no cover - compiled (tested through Rollouts)
     """Rollout k's ``_score`` cost, its footprints walked once (``exact``, ``walked``: the memo)."""
-    if status[k] == OFF_WINDOW:
+    if status[k] == ILLEGAL:
         return -1.0
     q = src[k]
     if not walked[q]:
@@ -292,7 +352,8 @@ def _cost_of(k: int, status: np.ndarray, src: np.ndarray, exact: np.ndarray, wal
         else:
             wp, wg, wo = weights
             # _score's sum in its order; ``occ``: the worst of the footprints' and the centres' costs
-            exact[q] = wp * end_path[q] + wg * end_goal[q] + wo * float(max(worst, cmax[q]))
+            # (``known_worst``: the centres' and the robot's footprint's, which the walk includes)
+            exact[q] = wp * end_path[q] + wg * end_goal[q] + wo * float(max(worst, known_worst[q]))
         walked[q] = True
     return exact[q]
 
@@ -301,7 +362,7 @@ def _cost_of(k: int, status: np.ndarray, src: np.ndarray, exact: np.ndarray, wal
 def _cheapest_next(lo: int, hi: int, status: np.ndarray, bound: np.ndarray, src: np.ndarray, exact: np.ndarray,
                    walked: np.ndarray, emitted: np.ndarray, fpc: Tuple, arcs: Tuple, pose0: Tuple, weights: Tuple,
                    end_path: np.ndarray, end_goal: np.ndarray,
-                   cmax: np.ndarray) -> int:  # pragma: no cover - compiled (tested through Rollouts)
+                   known_worst: np.ndarray) -> int:  # pragma: no cover - compiled (tested through Rollouts)
     """The next legal rollout of ``lo`` ... ``hi - 1`` in ``(cost, index)`` order (-1: no more), marked ``emitted``.
 
     The cheapest walked legal rollout not yet emitted comes next once it precedes, in that order,
@@ -324,7 +385,7 @@ def _cheapest_next(lo: int, hi: int, status: np.ndarray, bound: np.ndarray, src:
             return e
         if u < 0:
             return -1
-        _cost_of(u, status, src, exact, walked, fpc, arcs, pose0, weights, end_path, end_goal, cmax)
+        _cost_of(u, status, src, exact, walked, fpc, arcs, pose0, weights, end_path, end_goal, known_worst)
 
 
 @jit
@@ -413,6 +474,7 @@ def _warm_up_rollouts() -> None:
                   np.zeros((4, 4)), np.zeros((4, 4)), (0.6, 0.8, 0.01))
     list(ro.cheapest(0, len(ro)))
     ro.cost(0)
+    ro.trajectory(0)
 
 
 register_warm_up("rollout_cost.rollouts", _warm_up_rollouts)

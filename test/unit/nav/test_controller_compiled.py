@@ -38,9 +38,11 @@ def use_path(monkeypatch: pytest.MonkeyPatch, path: str) -> None:
                               (distance_field, ("heap_sift_up", "heap_pop", "_neighbour", "_dijkstra4_kernel",
                                                 "_framed_weights", "_queue_if_cheaper", "_dial4_search",
                                                 "_dial4_kernel")),
-                              (rollout_cost, ("_pose_cost", "_rollout_terms_kernel", "_arc_layout", "_arc_paths",
-                                              "_walk", "_cost_of", "_cheapest_next", "arc_positions")),
-                              (controller, ("_prune_index", "_plan_field_inputs"))):
+                              (rollout_cost, ("_pose_cost", "_rollout_terms_kernel", "_probe", "_arc_layout",
+                                              "_arc_paths", "_walk", "_cost_of", "_cheapest_next", "_trimmed_poses",
+                                              "arc_positions")),
+                              (controller, ("_prune_index", "_plan_field_inputs", "_transform_kernel",
+                                            "_sample_rates"))):
             for name in names:
                 if hasattr(module, name):
                     monkeypatch.setattr(module, name, numba.njit(getattr(module, name)))
@@ -149,17 +151,44 @@ def random_plan(rng: np.random.Generator, robot: Tuple[float, float, float]) -> 
     return np.column_stack((xy, heading))
 
 
+def from_frame(tf: Tuple[float, float, float], poses: np.ndarray) -> np.ndarray:
+    """(N, 3) costmap-frame poses in the frame that ``tf`` (plan frame -> costmap frame) maps from."""
+    c, s = math.cos(tf[2]), math.sin(tf[2])
+    dx, dy = poses[:, 0] - tf[0], poses[:, 1] - tf[1]
+    return np.column_stack((c * dx + s * dy, -s * dx + c * dy, poses[:, 2] - tf[2]))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_transform_poses_equals_the_numpy_path(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same poses bit for bit: random transforms, an empty and a one-pose array, a strided view."""
+    rng = np.random.default_rng(600 + seed)
+    for _ in range(20):
+        tf = (float(rng.uniform(-50, 50)), float(rng.uniform(-50, 50)), float(rng.uniform(-7, 7)))
+        poses = rng.uniform(-20, 20, (int(rng.integers(0, 300)), 3))
+        for arg in (poses, poses[:1], poses[::2], poses[:0], list(map(tuple, poses[:3]))):
+            out = []
+            for path in ("numpy", "compiled"):
+                use_path(monkeypatch, path)
+                got = controller.transform_poses(tf, arg)
+                out.append((got.shape, got.dtype, got.tobytes()))
+            assert out[0] == out[1]
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_both_paths_choose_the_same_in_random_cycles(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Random clutter, plans, velocities and planner states (escaping, rotation guards): every
-    cycle's outcome and the planner's state after it are the same on both paths (forward picks,
-    dead-end look-aheads, rotations, the escape and its refusals)."""
+    """Random clutter, plans (in the costmap's frame or another), velocities and planner states
+    (escaping, rotation guards): every cycle's outcome and the planner's state after it are the
+    same on both paths (forward picks, dead-end look-aheads, rotations, the escape and its refusals)."""
     rng = np.random.default_rng(300 + seed)
     reasons = set()
     for _ in range(40):
         robot = (float(rng.uniform(-1.0, 1.0)), float(rng.uniform(-1.0, 1.0)), float(rng.uniform(-3.2, 3.2)))
         cm = cluttered_costmap(rng, robot)
         plan = random_plan(rng, robot)
+        to_local = (0.0, 0.0, 0.0)
+        if rng.random() < 0.5:  # the plan in another frame (move_base's map, the costmap in odom)
+            to_local = (float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)), float(rng.uniform(-3.2, 3.2)))
+            plan = from_frame(to_local, plan)
         vel = (float(rng.uniform(0.0, 0.22)), float(rng.uniform(-2.0, 2.0))) if rng.random() < 0.8 else (0.0, 0.0)
         flags = rng.random(6) < 0.3
         out = []
@@ -172,7 +201,7 @@ def test_both_paths_choose_the_same_in_random_cycles(seed: int, monkeypatch: pyt
             tp.prev_xy = (robot[0] + 0.01 * flags[5], robot[1])
             results = []
             for _ in range(2):  # a second cycle from the first one's state
-                res = tp.compute(cm, robot, vel)
+                res = tp.compute(cm, robot, vel, to_local)
                 results.append((res.ok, res.vx, res.vth, res.trajectory.tobytes(), res.goal_reached, res.reason,
                                 res.local_plan.tobytes(), planner_state(tp)))
             out.append(results)
@@ -236,3 +265,29 @@ def test_prune_equals_the_numpy_path(seed: int, monkeypatch: pytest.MonkeyPatch)
             tp._prune(robot)
             cut.append(tp.global_plan.tobytes())
         assert cut[0] == cut[1], case
+
+
+@pytest.mark.parametrize("min_in_place", [0.6, 0.0, -0.0, 3.0])
+def test_samples_equal_the_numpy_path(min_in_place: float, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The cycle's forward and in-place samples (rates sampled and driven, their step) are the same
+    arrays on both paths, escaping or not, in windows across zero and at the limits; the speed
+    window's kept ``np.linspace`` is ``np.linspace``'s."""
+    rng = np.random.default_rng(700)
+    params = burger_params()
+    params.min_in_place_vel_theta = min_in_place
+    for case in range(60):
+        vx, vth = float(rng.choice([0.0, 0.05, 0.22, rng.uniform(-0.1, 0.3)])), float(rng.uniform(-3.0, 3.0))
+        if case % 4 == 0:
+            vth = float(rng.choice([0.0, -0.0, 0.32, -0.32]))  # a window with 0 or -0 among the rates
+        dist_goal = float(rng.choice([0.01, 0.1, 5.0]))
+        out = []
+        for path in ("numpy", "compiled"):
+            use_path(monkeypatch, path)
+            tp = TrajectoryPlanner(params)
+            tp.escaping = case % 3 == 0
+            vx_s, vth_s, min_vth, max_vth = tp._velocity_window(vx, vth, dist_goal)
+            assert vx_s.tobytes() == np.linspace(vx_s[0], vx_s[-1], len(vx_s)).tobytes()
+            forward, rot, rot_lim, dvth, _ = tp._samples(vx_s, vth_s, min_vth, max_vth)
+            arrays = ([] if forward is None else list(forward)) + [rot, rot_lim]
+            out.append((forward is None, dvth, [(a.dtype, a.shape, a.tobytes()) for a in arrays]))
+        assert out[0] == out[1], case

@@ -22,8 +22,8 @@ def compile_kernels(monkeypatch: pytest.MonkeyPatch) -> None:
     outline = numba.njit(footprint.pose_outline_cost)  # callees replaced before their callers' first call
     monkeypatch.setattr(footprint, "pose_outline_cost", outline)
     monkeypatch.setattr(rollout_cost, "pose_outline_cost", outline)
-    for name in ("_pose_cost", "_rollout_terms_kernel", "_walk", "_cost_of", "_cheapest_next", "_arc_layout",
-                 "_arc_paths"):
+    for name in ("_pose_cost", "_rollout_terms_kernel", "_walk", "_cost_of", "_cheapest_next", "_probe",
+                 "_arc_layout", "_arc_paths", "_trimmed_poses"):
         monkeypatch.setattr(rollout_cost, name, numba.njit(getattr(rollout_cost, name)))
 
 
@@ -116,8 +116,9 @@ def check_footprint(cm: Costmap, which: Optional[str]) -> Optional[np.ndarray]:
 
 @pytest.mark.parametrize("seed", range(4))
 def test_compiled_rollouts_equal_rollout_and_score(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Every cost (-1, -2 or the weighted sum), every pose of every rollout on the window and its
-    end bit for bit as ``_rollout`` and ``_score``; the status and lower bound consistent with the cost."""
+    """Every cost (-1, -2 or the weighted sum), every pose of every rollout not surely illegal, its
+    trajectory and its end bit for bit as ``_rollout``, ``_score`` and ``_trimmed``; the status and
+    lower bound consistent with the cost."""
     rng = np.random.default_rng(100 + seed)
     cm, path_f, goal_f = random_case(rng)
     meter = seed % 2 == 1
@@ -137,14 +138,15 @@ def test_compiled_rollouts_equal_rollout_and_score(seed: int, monkeypatch: pytes
                                     + 0.5).astype(np.int64))
             for k in range(len(vxs)):
                 assert ro.counts[k] == counts[k]
-                if ro.status[k] == rollout_cost.OFF_WINDOW:
+                if ro.status[k] == rollout_cost.ILLEGAL:
                     assert want[k] == -1.0
                     continue
                 assert want[k] in (-1.0, -2.0) if ro.status[k] == rollout_cost.IMPOSSIBLE else want[k] != -2.0
                 assert want[k] < 0 or ro.bound[k] <= want[k]
                 poses = ro.poses(k)
                 assert poses.tobytes() == trajs[k, :counts[k]].tobytes()
-                assert np.array_equal(_trimmed(poses), _trimmed(trajs[k]))
+                assert ro.trajectory(k).tobytes() == _trimmed(trajs[k]).tobytes()
+                assert ro.trajectory(k).shape == _trimmed(trajs[k]).shape
                 assert ro.end(k) == tuple(trajs[k, -1].tolist())
             checked += int((want >= 0).sum())
     assert checked > 200
