@@ -358,11 +358,10 @@ def padded_grid(costs: np.ndarray, out: Optional[np.ndarray] = None) -> np.ndarr
     """
     c = np.asarray(costs, dtype=np.uint8)
     shape = (c.shape[0] + 2, c.shape[1] + 2)
-    if out is None or out.shape != shape or out.dtype != np.uint8:
-        out = np.empty(shape, dtype=np.uint8)
-    out.fill(NO_INFORMATION)
-    out[1:-1, 1:-1] = c
-    return out
+    grid = out if out is not None and out.shape == shape and out.dtype == np.uint8 else np.empty(shape, np.uint8)
+    grid.fill(NO_INFORMATION)
+    grid[1:-1, 1:-1] = c
+    return grid
 
 
 def _padded_index(fx: np.ndarray, fy: np.ndarray, w2: int, h2: int) -> np.ndarray:

@@ -28,7 +28,7 @@ from typing import Iterator, Optional, Tuple
 
 import numpy as np
 
-from nimblenav.compiled import jit, register_warm_up
+from nimblenav.compiled import Scalar, jit, register_warm_up
 from nimblenav.nav.cost_values import INSCRIBED_INFLATED_OBSTACLE
 from nimblenav.nav.footprint import outline_in_cells, padded_grid, pose_outline_cost
 
@@ -193,8 +193,8 @@ def _trimmed_poses(xs: np.ndarray, ys: np.ndarray, th: np.ndarray, o: int, t: in
 
 
 @jit
-def _probe(table: np.ndarray, keys_a: np.ndarray, keys_b: np.ndarray, a: int,
-           b: int) -> int:  # pragma: no cover - compiled (tested through Rollouts)
+def _probe(table: np.ndarray, keys_a: np.ndarray, keys_b: np.ndarray, a: Scalar,
+           b: Scalar) -> int:  # pragma: no cover - compiled (tested through Rollouts)
     """The slot of key ``(a, b)`` in the open-addressing ``table`` of indices into ``keys_a``, ``keys_b``
     (-1: empty): the one holding it, else the empty one where it goes. ``table``'s size: a power of 2."""
     mask = table.shape[0] - 1
@@ -225,7 +225,8 @@ def _arc_layout(vx_bits: np.ndarray, vth_bits: np.ndarray, vths: np.ndarray, vxs
         size *= 2
     samples, headings = np.full(size, -1, np.int64), np.full(size, -1, np.int64)
     owns = np.zeros(k_all, np.bool_)
-    total = total_th = 0
+    total: Scalar = 0
+    total_th: Scalar = 0
     for k in range(k_all):
         slot = _probe(samples, vx_bits, vth_bits, vx_bits[k], vth_bits[k])
         q = samples[slot]
@@ -277,14 +278,18 @@ def _arc_paths(costs: np.ndarray, ox: float, oy: float, res: float, path_f: np.n
             status[k], bound[k], end_path[k], end_goal[k], known_worst[k] = (
                 status[q], bound[q], end_path[q], end_goal[q], known_worst[q])
             continue
-        o, t, step = offsets[k], th_offsets[k], vxs[k] * dt[k]
+        o: Scalar = offsets[k]
+        t: Scalar = th_offsets[k]
+        step: Scalar = vxs[k] * dt[k]
         state, worst = CANDIDATE, 0
         if cos_t[t] == c0 and sin_t[t] == s0:  # (a zero's sign changes no cell, see _walk)
             if fp0 < 0:
                 status[k] = ILLEGAL
                 continue
             worst = fp0
-        pd = gd = ax = ay = 0.0
+        pd: Scalar = 0.0
+        gd: Scalar = 0.0
+        ax = ay = 0.0
         x, y = x0, y0
         for j in range(counts[k]):
             i = o + j
@@ -308,7 +313,7 @@ def _arc_paths(costs: np.ndarray, ox: float, oy: float, res: float, path_f: np.n
 
 
 @jit
-def _walk(fpc: Tuple, arcs: Tuple, pose0: Tuple, k: int) -> int:  # pragma: no cover - compiled
+def _walk(fpc: Tuple, arcs: Tuple, pose0: Tuple, k: Scalar) -> int:  # pragma: no cover - compiled
     """The worst footprint cost over rollout k's poses, -1 at its first illegal one (``_rollout_terms_kernel``'s
     checks; ``fpc``, ``arcs``, ``pose0``: ``Rollouts._walk_args``' first three).
 
