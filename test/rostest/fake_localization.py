@@ -59,6 +59,7 @@ class FakeLocalizationCheck(unittest.TestCase):
                        for ns in TRUTH}
         cls.odom_pubs = {ns: rospy.Publisher(f"/{ns}/odom", Odometry, queue_size=10) for ns in TRUTH}
         cls.published = {ns: set() for ns in TRUTH}  # ground-truth stamps sent
+        cls.initialpose_pubs: list = []
         cls.stop = threading.Event()
         cls.thread = threading.Thread(target=cls.play, daemon=True)
         cls.thread.start()
@@ -104,6 +105,16 @@ class FakeLocalizationCheck(unittest.TestCase):
         dyaw = (got[2] - want[2] + math.pi) % (2 * math.pi) - math.pi
         self.assertAlmostEqual(dyaw, 0.0, delta=tol, msg=f"{got} vs {want}")
 
+    def send_initialpose(self, ns: str, pose: Tuple[float, float, float]) -> rospy.Time:
+        """Publish ``pose`` (map frame) on ``ns``'s initialpose, latched; the deadline to see it by."""
+        pub = rospy.Publisher(f"/{ns}/initialpose", PoseWithCovarianceStamped, queue_size=1, latch=True)
+        self.initialpose_pubs.append(pub)  # kept for the class's life: it is latched
+        msg = PoseWithCovarianceStamped()
+        msg.header.frame_id, msg.header.stamp = "map", rospy.Time.now()
+        set_pose2d(msg.pose.pose, *pose)
+        pub.publish(msg)
+        return rospy.Time.now() + rospy.Duration(5.0)
+
     def expected_estimate(self, ns: str) -> np.ndarray:
         return offset(*DELTAS[ns]) @ transform_2d(*TRUTH[ns])
 
@@ -140,13 +151,8 @@ class FakeLocalizationCheck(unittest.TestCase):
 
     def test_3_initialpose_moves_only_that_robots_map_to_odom(self) -> None:
         before = {ns: as_pose(self.map_to_odom(ns)) for ns in TRUTH}
-        pub = rospy.Publisher("/turtle_0/initialpose", PoseWithCovarianceStamped, queue_size=1, latch=True)
         P = (4.0, -2.0, 2.5)
-        msg = PoseWithCovarianceStamped()
-        msg.header.frame_id, msg.header.stamp = "map", rospy.Time.now()
-        set_pose2d(msg.pose.pose, *P)
-        pub.publish(msg)
-        deadline = rospy.Time.now() + rospy.Duration(5.0)
+        deadline = self.send_initialpose("turtle_0", P)
         got = None
         while rospy.Time.now() < deadline:
             got = as_pose(self.buffer.lookup_transform("map", "turtle_0/base_footprint", rospy.Time(0),
@@ -176,13 +182,8 @@ class FakeLocalizationCheck(unittest.TestCase):
 
     def test_5_initialpose_with_odom_topic(self) -> None:
         # initialpose looks up map -> base: from the node's own map -> odom and the odom topic
-        pub = rospy.Publisher("/turtle_2/initialpose", PoseWithCovarianceStamped, queue_size=1, latch=True)
         P = (-3.0, 1.0, -1.0)
-        msg = PoseWithCovarianceStamped()
-        msg.header.frame_id, msg.header.stamp = "map", rospy.Time.now()
-        set_pose2d(msg.pose.pose, *P)
-        pub.publish(msg)
-        deadline = rospy.Time.now() + rospy.Duration(5.0)
+        deadline = self.send_initialpose("turtle_2", P)
         got = None
         while rospy.Time.now() < deadline:
             got = rospy.wait_for_message("/turtle_2/amcl_pose", PoseWithCovarianceStamped, timeout=5).pose.pose
