@@ -105,6 +105,7 @@ def launch_xml(map_yaml: str, starts: List[Tuple[float, float, float]], rtf: flo
       real_time_factor: {rtf}
       ground_truth_rate: {gt_rate}
       odom_rate: {odom_rate}
+      joint_states_rate: {odom_rate}
       step_rate: {step_rate}
     </rosparam>
   </node>
