@@ -94,6 +94,7 @@ class FakeLocalizationNode:
         self._tf_missing_since: Optional[float] = None
         self.buffer = tf2_ros.Buffer()
         self.listener: Optional[object] = None
+        self._timer: Optional[rospy.Timer] = None
         self._odom_sub: Optional[rospy.Subscriber] = None
         if config.use_odom_topic:
             self._odom_sub = rospy.Subscriber("odom", Odometry, self._odom, queue_size=10)
@@ -114,12 +115,12 @@ class FakeLocalizationNode:
         self._tf.child_frame_id = self.odom_frame
         rospy.Subscriber("base_pose_ground_truth", Odometry, self._ground_truth, queue_size=GROUND_TRUTH_QUEUE)
         rospy.Subscriber("initialpose", PoseWithCovarianceStamped, self._initial_pose, queue_size=1)
-        # Retry queued ground truth when tf catches up without a new message arriving (on the
-        # odom topic, each odometry message retries instead).
-        self._timer = None if config.use_odom_topic else rospy.Timer(rospy.Duration(0.05), lambda _evt: self._drain())
 
     def _listen_to_tf(self) -> None:
         self.listener = listener_for(self.buffer, self.base_frame)  # this robot's frames only (robot_tf)
+        # Retry queued ground truth when tf catches up without a new message arriving (on the
+        # odom topic, each odometry message retries instead).
+        self._timer = rospy.Timer(rospy.Duration(0.05), lambda _evt: self._drain())
 
     def _odom(self, msg: Odometry) -> None:
         """``~use_odom_topic``: the odometry pose as the ``odom -> base`` transform, at its stamp."""
@@ -133,7 +134,6 @@ class FakeLocalizationNode:
             self._odom_sub.unregister()
             self._odom_sub = None
             self._listen_to_tf()
-            self._timer = rospy.Timer(rospy.Duration(0.05), lambda _evt: self._drain())
             return
         t = TransformStamped()
         t.header.stamp = msg.header.stamp
